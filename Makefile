@@ -26,7 +26,7 @@ demo: setup
 	  echo "make demo: runs/demo exists (kept as it is); this run goes to $$out"; \
 	fi; \
 	$(VENV)/bin/floejam run scenarios/default.toml --design two_piers --out "$$out" || exit $$?; \
-	echo "make demo: the results are in $$out: summary.json (peak and mean pier force, moment, ice passed, per design), DESIGN/pier_loads.csv, DESIGN/pier_series.csv, DESIGN/sections.csv, manifest.json; see docs/orchestrator.md"
+	echo "make demo: the results are in $$out: summary.json (per design: peak and mean pier force, moment, ice passed, jammed or not), DESIGN/pier_loads.csv, DESIGN/pier_series.csv, DESIGN/sections.csv, manifest.json; see docs/orchestrator.md"
 
 test: setup
 	$(VENV)/bin/python -m pytest $(PYTEST_ARGS)

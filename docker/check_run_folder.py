@@ -11,7 +11,8 @@ The layout is the one `floejam.orchestrator.runfolder` documents and the integra
 - `manifest.json` with status "complete", a non-empty list of designs and both nodes, dem and
   hydraulics, under "nodes" (a run that drove nodes started elsewhere with `--connect`, as the
   compose services do, lists no nodes);
-- `summary.json` (written last) with a result for every design the manifest lists;
+- `summary.json` (written last) with a result, jam verdict included, for every design the
+  manifest lists;
 - `coupling.csv` with a row per window, its parts in the order run: the spin-up (unless the run
   was resumed from a checkpoint), then every design;
 - for the spin-up (same condition) and every design, `PART/sections.csv` and
@@ -130,6 +131,11 @@ def problems(run_dir: Path) -> list[str]:
             missing = [d for d in designs if d not in results]
             if missing:
                 found.append(f"{run_dir / 'summary.json'}: no result for {', '.join(missing)}")
+            for name, result in results.items():
+                jam = result.get("jam") if isinstance(result, dict) else None
+                if not isinstance(jam, dict) or jam.get("jammed") not in (True, False, None):
+                    found.append(f"{run_dir / 'summary.json'}: design {name} has no jam verdict "
+                                 "(expected 'jam': {'jammed': true|false|null, ...})")
 
     parts = ([] if resumed else ["spinup"]) + designs
     coupling = _csv(run_dir / "coupling.csv", found, rows_needed=True)

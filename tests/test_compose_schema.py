@@ -226,7 +226,9 @@ def _complete_run(folder: Path) -> None:
     (folder / "manifest.json").write_text(json.dumps({
         "status": "complete", "designs": ["baseline", "two_piers"],
         "nodes": {"dem": {}, "hydraulics": {}}}))
-    (folder / "summary.json").write_text(json.dumps({"designs": {"baseline": {}, "two_piers": {}}}))
+    verdict = {"jam": {"jammed": False, "formed_t_s": None}}
+    (folder / "summary.json").write_text(json.dumps({"designs": {"baseline": verdict,
+                                                                 "two_piers": verdict}}))
     (folder / "coupling.csv").write_text("part,window\nspinup,0\nspinup,1\nbaseline,2\n"
                                          "two_piers,2\n")
     for part in ("spinup", "baseline", "two_piers"):
@@ -314,8 +316,12 @@ def _drop_node(d: Path) -> None:
                                                 '"nodes": {"dem": {}, "hydraulics": {}}}'),
      "status 'failed', expected 'complete'"),
     (lambda d: (d / "manifest.json").write_text('[1, 2]'), "manifest.json: not a JSON object"),
-    (lambda d: (d / "summary.json").write_text('{"designs": {"baseline": {}}}'),
+    (lambda d: (d / "summary.json").write_text('{"designs": {"baseline": {"jam": {"jammed": '
+                                                'false}}}}'),
      "no result for two_piers"),
+    (lambda d: (d / "summary.json").write_text('{"designs": {"baseline": {}, "two_piers": '
+                                                '{"jam": {"jammed": true}}}}'),
+     "design baseline has no jam verdict"),
     (lambda d: (d / ".pier_loads.csv.partial").write_text(""), "unfinished output left behind"),
     (lambda d: (d / "scenario.toml").write_text("[run\n"), "scenario.toml: not valid TOML"),
     (_drop_node, "no entry for the node(s) dem under 'nodes'"),
@@ -333,7 +339,7 @@ def _drop_node(d: Path) -> None:
         "part,window\nspinup,0\nbaseline,2\ntwo_piers,2\n")),
      "parts ['spinup', 'baseline', 'two_piers'], expected ['baseline', 'two_piers']"),
 ], ids=["no folder", "no summary", "running", "failed", "manifest status", "manifest not object",
-        "design missing", "partial series", "bad toml", "node missing", "no nodes, no --connect", "part missing in log",
+        "design missing", "no jam verdict", "partial series", "bad toml", "node missing", "no nodes, no --connect", "part missing in log",
         "series missing", "series without rows", "pier loads empty", "empty checkpoint",
         "resumed run with spin-up windows"])
 def test_run_folder_checker_rejects(tmp_path, spoil, message):

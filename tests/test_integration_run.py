@@ -67,6 +67,21 @@ def test_the_docker_run_folder_check_accepts_a_real_run(full_run):
     assert r.returncode == 0, r.stderr
 
 
+def test_the_summary_says_whether_each_design_jammed(full_run):
+    """summary.json has the jam verdict of every design, judged window by window; where the ice
+    kept crossing the bridge line it did not jam."""
+    work, folder, *_ = full_run
+    summary = json.loads((folder / "summary.json").read_text())["designs"]
+    for name, d in summary.items():
+        jam = d["jam"]
+        assert jam["jammed"] in (True, False), name
+        assert jam["criterion"]["stopped_s"] == 60.0
+        if jam["jammed"]:
+            assert jam["formed_t_s"] is not None
+        else:
+            assert jam["formed_t_s"] is None
+
+
 def test_the_full_rate_pier_series_is_in_each_design_folder(full_run, dem_node):
     """DESIGN/pier_series.csv: per sample and pier the force vector, magnitude, direction and
     overturning moment, at outputs.pier_series_interval_s (the default, 0.01 s) with the real

@@ -21,7 +21,7 @@ READS = {"dem": ["flow_state.stage_m", "flow_state.under_ice_velocity_ms",
          "hydraulics": ["ice_statistics.reported_porosity", "ice_statistics.ice_velocity_ms"]}
 
 
-def _scenario(implicit=False):
+def _scenario(implicit=False, duration_s=4.0):
     data = tomllib.loads((REPO / "scenarios" / "default.toml").read_text())
     if implicit:
         data.setdefault("coupling", {}).update(implicit=True, max_iterations=4, relaxation=0.5,
@@ -29,7 +29,7 @@ def _scenario(implicit=False):
     data["spinup"].update(porosity_ramp_s=3.0, vertical_min_time_s=1.0,
                           hydro_steady_confirm_windows=2, settled_confirm_windows=2,
                           release_distance_m=50.0)
-    data["run"]["duration_s"] = 4.0
+    data["run"]["duration_s"] = duration_s
     data["outputs"].update(section_interval_s=2.0, particles_interval_s=0.0)
     return S.loads(tomlwrite.dumps(data), "runner-test.toml", REPO / "scenarios")
 
@@ -73,18 +73,42 @@ class Drift:
                 "max_vertical_floe_speed_ms": 0.0}
 
 
-def _world(tmp_path, dem_faults=None, metrics=None, implicit=False, designs=None):
+class Stuck(Drift):
+    """Drift until the release, then the ice stops at the bridge: no floe crosses the line, the
+    ice does not move, and the solid ice above the bridge grows by 0.1 m3/m a window (ice
+    arriving from upstream)."""
+
+    def __call__(self, step):
+        out = super().__call__(step)
+        if self.released_at is not None:
+            grown = 1.0 + 0.1 * (step.window - self.released_at)
+            out["ice_velocity_ms"] = [0.0] * len(STATIONS)
+            out["solid_ice_volume_per_length_m3pm"] = [grown] * len(STATIONS)
+        return out
+
+    def metrics(self, step, node):
+        out = super().metrics(step, node)
+        if out:
+            out["floes_passed_downstream"] = 0
+            out["floes_in_reach"] = 296
+            out["bridge_passed_floes"] = 0
+            out["bridge_passed_solid_ice_volume_m3"] = 0.0
+        return out
+
+
+def _world(tmp_path, dem_faults=None, metrics=None, implicit=False, designs=None, drift=None,
+           duration_s=4.0, structure_m=450.0):
     bus = Bus()
-    drift = Drift()
+    drift = drift or Drift()
     dem = FakeNode("dem", bus, 2.0, dem_faults, run_id=RUN, sections=len(STATIONS), ice=drift,
                    design_piers={"two_piers": 2}, metrics=metrics or drift.metrics)
     hydro = FakeNode("hydraulics", bus, 1.0, run_id=RUN, sections=len(STATIONS),
                      stage_rates=lambda w: 1e-6)
-    scen = _scenario(implicit)
+    scen = _scenario(implicit, duration_s)
     driver = L.Lockstep(bus, RUN, section_count=len(STATIONS), ack_timeout_s=60.0,
                         control_timeout_s=60.0, clock=bus.clock)
     folder = R.RunFolder.create(tmp_path / "run", scen, RUN)
-    run = CoupledRun(scen, driver, folder, Reach(STATIONS, 450.0, {"two_piers": 2}), READS,
+    run = CoupledRun(scen, driver, folder, Reach(STATIONS, structure_m, {"two_piers": 2}), READS,
                      wall_clock=bus.clock, designs=designs)
     return bus, dem, hydro, folder, run
 
@@ -137,6 +161,9 @@ def test_spinup_checkpoint_and_every_design(tmp_path):
     assert spin["ice_passed_floes"] == crossings_at_checkpoint > 0
     assert summary["designs"]["baseline"]["floes_passed_downstream"] == \
         2 * (crossings_at_checkpoint / PASSED_PER_WINDOW + 4)
+    # floes cross the line every window and the ice moves at 0.5 m/s: no jam in either design
+    for design in ("baseline", "two_piers"):
+        assert summary["designs"][design]["jam"]["jammed"] is False
 
     rows = (folder.path / "two_piers" / "dem_metrics.csv").read_text().splitlines()
     head = rows[0].split(",")
@@ -154,6 +181,22 @@ def test_spinup_checkpoint_and_every_design(tmp_path):
               "baseline/pier_loads.csv", "two_piers/pier_loads.csv", "summary.json"):
         assert f in files
     assert not [f for f in files if f.endswith((".partial", ".tmp"))]
+
+
+def test_the_summary_says_whether_the_ice_jammed(tmp_path):
+    # the bridge 10 m below the section at 400 m, so that section is in the bridge reach
+    bus, dem, hydro, folder, run = _world(tmp_path, drift=Stuck(), designs=["two_piers"],
+                                          duration_s=70.0, structure_m=410.0)
+    machine = run.run()
+    assert machine.state.value == "DONE", machine.failure
+    summary = json.loads((folder.path / "summary.json").read_text())
+    jam = summary["designs"]["two_piers"]["jam"]
+    assert jam["jammed"] is True
+    # the first window of the design is the first observation of the stop, 60 s before the verdict
+    start = next(t.t_s for t in machine.transitions if t.to_state == "RUN")
+    assert start < jam["formed_t_s"] <= start + 1.0 + 1e-9
+    assert jam["criterion"]["stopped_s"] == 60.0
+    assert summary["designs"]["two_piers"]["ice_passed_floes"] == 0
 
 
 def test_a_node_failure_fails_the_folder_with_the_reason(tmp_path):

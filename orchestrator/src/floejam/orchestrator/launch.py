@@ -358,6 +358,10 @@ def _headline(folder: Path) -> list[str]:
     for name, d in summary.get("designs", {}).items():
         text = (f"  {name}: {d['simulated_s']:g} s simulated in {d['wall_s']:.1f} s; "
                 f"ice passed the bridge line: {d['ice_passed_floes']} floes")
+        jam = d.get("jam") or {}
+        if jam.get("jammed") is not None:
+            text += (f"; jammed at t = {jam['formed_t_s']:g} s" if jam["jammed"]
+                     else "; no jam")
         if d.get("piers"):
             text += (f"; peak force {d['peak_force_N']:.4g} N, mean force {d['mean_force_N']:.4g}"
                      f" N, peak overturning moment {d['peak_overturning_moment_Nm']:.4g} N m")

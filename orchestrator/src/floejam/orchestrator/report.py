@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import jam as _jam
 from . import runfolder
 from . import scenario as _scenario
 
@@ -46,10 +47,8 @@ from . import scenario as _scenario
 # The default is the 16 ksf case, a spring breakup with sound floes such as the study's.
 KSF_PA = 47880.26
 DEFAULT_CRUSHING_PRESSURE_PA = 16 * KSF_PA
-JAM_STOPPED_S = 60.0          # ice at the bridge stopped at least this long
-JAM_STOPPED_SPEED_MS = 0.05   # "stopped": the bins at the bridge move slower than this
-JAM_BRIDGE_REACH_M = 30.0     # the bins within this distance above the structure station
-JAM_UPSTREAM_REACH_M = 300.0  # accumulation is measured over this reach above the bridge
+JAM_STOPPED_S = _jam.STOPPED_S
+JAM_STOPPED_SPEED_MS = _jam.STOPPED_SPEED_MS
 FIG_DIR = "report_figures"
 
 
@@ -168,39 +167,30 @@ def finished_parts(study: Path) -> list[Part]:
 # ------------------------------------------------------------------------------ jam detection
 def detect_jam(part: Part, stopped_s: float = JAM_STOPPED_S,
                speed_ms: float = JAM_STOPPED_SPEED_MS) -> dict[str, Any]:
-    """A jam: for at least ``stopped_s``, (1) no floe crossed the bridge line, (2) the bins within
-    JAM_BRIDGE_REACH_M above the structure station hold ice and its mean speed there stays below
-    ``speed_ms`` at every output of the interval, and (3) the solid ice in the
-    JAM_UPSTREAM_REACH_M above the bridge grew over the interval (ice accumulating upstream).
-    Returns whether one formed and the model time of the start of the first such interval."""
-    s0 = part.structure_station_m
-    if s0 is None or not part.sections:
+    """Whether the ice jammed at the bridge in one design run (the criterion of :mod:`.jam`) and
+    the model time the stop began. A summary written by ``floejam run`` carries the verdict it
+    reached window by window, which is used as it is; for an older folder the criterion is applied
+    to the part's ``sections.csv`` (its output interval, so a stop can start a little later)."""
+    own = part.summary.get("jam")
+    if (isinstance(own, dict) and "jammed" in own and stopped_s == JAM_STOPPED_S
+            and speed_ms == JAM_STOPPED_SPEED_MS):
+        return {"jammed": own["jammed"], "formed_t_s": own.get("formed_t_s"),
+                "why": own.get("why", "")}
+    if part.structure_station_m is None or not part.sections:
         return {"jammed": False, "formed_t_s": None, "why": "no sections or no bridge station"}
     by_t: dict[float, list[dict[str, float]]] = defaultdict(list)
     for r in part.sections:
         by_t[r["t_s"]].append(r)
     passed = {r["t_s"]: r["bridge_passed_floes"] for r in part.metrics}
-    samples = []
+    watch = _jam.JamWatch(part.structure_station_m, stopped_s, speed_ms)
     for t in sorted(by_t):
         rows = by_t[t]
-        near = [r for r in rows if s0 - JAM_BRIDGE_REACH_M <= r["station_m"] <= s0]
-        up = [r for r in rows if s0 - JAM_UPSTREAM_REACH_M <= r["station_m"] <= s0]
-        width = sum(r["covered_width_m"] for r in near)
-        speed = (sum(abs(r["ice_velocity_ms"]) * r["covered_width_m"] for r in near) / width
-                 if width > 0 else math.inf)
-        volume = sum(r["solid_ice_volume_per_length_m3pm"] for r in up)
-        samples.append((t, width > 0 and speed < speed_ms, volume, passed.get(t, math.nan)))
-    start = None
-    for i, (t, stopped, vol, n) in enumerate(samples):
-        if not stopped:
-            start = None
-            continue
-        if start is None:
-            start = i
-        t0, _, vol0, n0 = samples[start]
-        if t - t0 >= stopped_s and n == n0 and vol > vol0:
-            return {"jammed": True, "formed_t_s": t0, "why": ""}
-    return {"jammed": False, "formed_t_s": None, "why": ""}
+        watch.observe(t, [r["station_m"] for r in rows], [r["covered_width_m"] for r in rows],
+                      [r["ice_velocity_ms"] for r in rows],
+                      [r["solid_ice_volume_per_length_m3pm"] for r in rows],
+                      passed.get(t, math.nan))
+    v = watch.verdict()
+    return {"jammed": bool(v["jammed"]), "formed_t_s": v["formed_t_s"], "why": v["why"]}
 
 
 # ------------------------------------------------------------------------------ numbers
@@ -465,9 +455,9 @@ def write_report(study: Path, crushing_pressure_pa: float | None = None,
         "it, '-' where it has not. Window-mean peak: the largest 1 s window mean, from the "
         "per-window values every run folder has (the peak of a 0.1 s moving average lies "
         "between it and the raw peak). Jam: ice at the bridge (the "
-        f"{JAM_BRIDGE_REACH_M:g} m above the upstream line) slower than {JAM_STOPPED_SPEED_MS:g} "
+        f"{_jam.BRIDGE_REACH_M:g} m above the upstream line) slower than {JAM_STOPPED_SPEED_MS:g} "
         f"m/s for {JAM_STOPPED_S:g} s with no floe passing and the solid ice in the "
-        f"{JAM_UPSTREAM_REACH_M:g} m above growing; 'when' is the start of that interval, model "
+        f"{_jam.UPSTREAM_REACH_M:g} m above growing; 'when' is the start of that interval, model "
         "time.")
     header = ["seed", "ice", "design", "piers", "peak force raw",
               f"peak {FILTER_S:g} s filtered", "peak window mean",

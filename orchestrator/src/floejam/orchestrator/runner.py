@@ -32,6 +32,7 @@ from floejam.protocol import SCHEMA
 
 from . import checkpoint as ckpt_io
 from . import measure
+from .jam import JamWatch
 from .lockstep import (NODES, RELAXED_BY_SCHEME, ImplicitSettings, Lockstep, LockstepError,
                        WindowResult, check_interfaces)
 from .progress import Progress
@@ -353,6 +354,7 @@ class CoupledRun:
         series: PierSeries | None = None
         passage: IcePassage | None = None
         iterations: IterationLog | None = None
+        jam: JamWatch | None = None
         try:
             check_interfaces(self.reads)
             if self.resume_from is None:
@@ -384,6 +386,7 @@ class CoupledRun:
                     sections = self.folder.section_stats(d.design, self.reach.stations_m,
                                                          self.every)
                     passage, iterations = self._part_series(d.design)
+                    jam = JamWatch(self.reach.structure_station_m)
                 result = self._window_result(self._window, d.window_start_s, d.step_fields(),
                                              iterations)
                 fields = {}
@@ -402,6 +405,11 @@ class CoupledRun:
                 dm = result.outputs["dem_metrics"]
                 self._last_metrics = {k: float(dm[k]) for k in METRIC_FIELDS}
                 passage.write(self._window, result.t_end_s, self._last_metrics)
+                if loads is not None:
+                    jam.observe(result.t_end_s, self.reach.stations_m, fields["covered_width_m"],
+                                fields["ice_velocity_ms"],
+                                fields["solid_ice_volume_per_length_m3pm"],
+                                self._last_metrics["bridge_passed_floes"])
                 tr = m.observe(measure.measurement(self._window, result, self.reach.stations_m,
                                                    self.reach.structure_station_m))
                 if self.progress is not None:
@@ -413,8 +421,8 @@ class CoupledRun:
                 if design_ended and loads is not None:
                     wall = self.wall() - part_started
                     self.summary["designs"][d.design] = {
-                        **loads.summary(), **passage.summary(), "wall_s": wall,
-                        "simulated_s": self.settings.run_duration_s}
+                        **loads.summary(), **passage.summary(), "jam": jam.verdict(),
+                        "wall_s": wall, "simulated_s": self.settings.run_duration_s}
                     self.summary["designs"][d.design]["pier_series"] = series.summary(
                         self.scenario["outputs.pier_series_interval_s"])
                     if iterations is not None:
