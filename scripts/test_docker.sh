@@ -17,14 +17,16 @@
 #  6. checks the compose files and the compose plumbing, always with the loopback override: host
 #     network, endpoints on 127.0.0.1 only;
 #  7. starts the nodes as compose services and probes their liveliness over loopback Zenoh;
-#  8. runs scenarios/compose_check.toml (the default scenario cut down) with `docker-compose up`:
-#     the real DEM node, the hydraulics node and the orchestrator, one container each; checks
-#     every container's exit status and the run folder (docker/check_run_folder.py).
+#  8. runs the default scenario (scenarios/default.toml: the spin-up, then every design) with
+#     `docker-compose up`: the real DEM node, the hydraulics node and the orchestrator, one
+#     container each; checks every container's exit status and the run folder
+#     (docker/check_run_folder.py), and that the ice reached the piers.
 # It prints the time of each phase and `N passed, N failed, N skipped`; exit status 1 on a failure,
 # with the phase that failed named. Every wait is bounded.
 #
 # Environment:
-#   FLOEJAM_DOCKER_SCENARIO  scenario file under scenarios/ to run (default compose_check.toml)
+#   FLOEJAM_DOCKER_SCENARIO  scenario file under scenarios/ to run (default default.toml;
+#                            compose_check.toml is a two-minute cut-down of it for a quick look)
 #   FLOEJAM_DOCKER_LOGS      folder for the logs and the copied run folder of this run
 #                            (default runs/test-docker in the repository; emptied at the start)
 #   FLOEJAM_DOCKER_CACHE     unset by default: everything is built from nothing in a temporary
@@ -41,7 +43,7 @@ repo=$(cd "$(dirname "$0")/.." && pwd)
 cache=${FLOEJAM_DOCKER_CACHE:-}
 logs=${FLOEJAM_DOCKER_LOGS:-$repo/runs/test-docker}
 nice_level=${FLOEJAM_DOCKER_NICE:-10}
-scenario=${FLOEJAM_DOCKER_SCENARIO:-compose_check.toml}
+scenario=${FLOEJAM_DOCKER_SCENARIO:-default.toml}
 run_timeout=${FLOEJAM_DOCKER_RUN_TIMEOUT_S:-900}
 project=floejamtest
 tag=test
