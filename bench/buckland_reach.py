@@ -53,62 +53,6 @@ def accumulation(st, rect, thickness_m, porosity=0.4):
             "water_drag_per_length_Npm": np.zeros(n), "reported_porosity": p}
 
 
-def plan_figure(channel, cl, scenario, path: Path) -> None:
-    """The reach with the ice rectangle's place and the bridge lines (the paper's figure 4), and
-    the bridge with every design's piers (figure 5)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(15, 7))
-    st = np.array([s.station_m for s in channel.sections])
-    for s in channel.sections[::5]:
-        lo, hi = s.offset_m[[0, -1]]
-        p = cl.to_xy(np.array([s.station_m, s.station_m]), np.array([lo, hi]))
-        ax.plot(p[:, 0], p[:, 1], color="0.8", lw=0.5)
-
-    def edge(offsets):
-        return cl.to_xy(st, np.asarray(offsets))
-
-    for k, style in ((2, "b-"), (-3, "b-"), (0, "k:")):
-        offs = [s.offset_m[k] if k else 0.0 for s in channel.sections]
-        e = edge(offs)
-        ax.plot(e[:, 0], e[:, 1], style, lw=0.8)
-    rect = scenario["ice"]["rectangle"]
-    ice = (st >= rect["center_station_m"] - rect["length_m"] / 2) & (
-        st <= rect["center_station_m"] + rect["length_m"] / 2)
-    for side in (-1, 1):
-        e = cl.to_xy(st[ice], np.full(ice.sum(), side * rect["width_m"] / 2))
-        ax.plot(e[:, 0], e[:, 1], "c-", lw=2)
-    colours = {"bridge_1": "tab:red", "bridge_2": "tab:green", "bridge_3": "tab:orange",
-               "bridge_4": "tab:purple"}
-    for a in (ax, bx):
-        for line in (scenario["spinup"]["structure_station_m"],
-                     scenario["spinup"]["structure_station_m"] + 30.0):
-            p = cl.to_xy(np.array([line, line]), np.array([-60.0, 60.0]))
-            a.plot(p[:, 0], p[:, 1], "k-", lw=1)
-        for name, d in scenario["designs"].items():
-            for i, q in enumerate(d["piers"]):
-                a.add_patch(plt.Circle((q["x_m"], q["y_m"]), q["diameter_m"] / 2,
-                                       color=colours[name], label=name if i == 0 else None))
-        a.set_aspect("equal")
-        a.set_xlabel("x (m)")
-        a.set_ylabel("y (m)")
-    ax.set_title("Synthetic Buckland reach: bank tops (blue), ice reach (cyan), bridge lines")
-    mid = cl.to_xy(np.array([1435.0]), np.array([0.0]))[0]
-    bx.set_xlim(mid[0] - 70, mid[0] + 70)
-    bx.set_ylim(mid[1] - 70, mid[1] + 70)
-    for s in channel.sections:
-        if abs(s.station_m - 1435.0) < 40:
-            e = cl.to_xy(np.full(2, s.station_m), s.offset_m[[2, -3]])
-            bx.plot(e[:, 0], e[:, 1], "b.", ms=3)
-    bx.legend(loc="upper right")
-    bx.set_title("Bridge lines at 1,420 and 1,450 m and the piers of the four designs")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="layout seeds 1..N (default 3)")
@@ -191,7 +135,12 @@ def main(argv=None) -> int:
                     f"{show(placed.layout.counts())} | {PAPER[name] if not tag else ''} | "
                     f"{dt:.1f} |")
     if args.figure:
-        plan_figure(channel, cl, full, args.figure)
+        from floejam.dem import figures
+
+        plotted = dict(full, geometry={
+            k: (str((BUCK / v).resolve()) if k.endswith("_file") else v)
+            for k, v in full["geometry"].items()})
+        figures.plot_reach(plotted, args.figure)
     text = "\n".join(lines) + "\n"
     sys.stdout.write(text)
     if args.out:

@@ -103,7 +103,10 @@ def test_the_report_is_complete_and_sane(smoke):
     # every figure named in the report exists and is embedded in the HTML
     figures = [line.split("](")[1].rstrip(")") for line in md.splitlines()
                if line.startswith("![")]
-    assert len(figures) == 3 * (1 + len(DESIGNS))
+    # per condition its layout, the stage profiles and one per design, and the reach once
+    assert len(figures) == 3 * (2 + len(DESIGNS)) + 1
+    assert {f"report_figures/layout_{c}.png" for c in CONDITIONS} | {"report_figures/reach.png"} \
+        <= set(figures)
     for f in figures:
         assert (out / f).stat().st_size > 1000
     assert html.count("data:image/png;base64,") == len(figures)

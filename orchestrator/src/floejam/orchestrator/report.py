@@ -413,6 +413,43 @@ def _particle_files(study: Path) -> str:
     return text
 
 
+def _plan_figures(study: Path, info: dict[str, Any], fig_dir: Path, d: "Doc") -> None:
+    """The seed's figures 1 to 5 from the scenarios as run: each ice condition's layout in its
+    rectangle before clipping (the lowest seed), and the reach with every design's bridge lines
+    and piers. Drawn by the DEM component (floejam.dem.figures) where it is installed."""
+    d.h(2, "The ice layouts and the reach")
+    try:
+        from floejam.dem import figures as dem_figures
+    except ImportError as exc:
+        d.p(f"Not drawn: the DEM component is not installed here ({exc}).")
+        return
+    import tomllib
+
+    drawn_reach = False
+    for cond in info.get("conditions", {}):
+        found = sorted(study.glob(f"seed_*/{cond}/{runfolder.SCENARIO}"),
+                       key=lambda q: int(q.parent.parent.name.split("_", 1)[1])
+                       if q.parent.parent.name.split("_", 1)[1].isdigit() else 1 << 30)
+        if not found:
+            continue
+        path = found[0]
+        seed = path.parent.parent.name.split("_", 1)[1]
+        try:
+            data = tomllib.loads(path.read_text())
+            name = dem_figures.plot_scenario_layout(data, fig_dir / f"layout_{cond}.png")
+            d.img(f"{FIG_DIR}/{name}", f"{cond}, layout seed {seed}: the floes in the layout "
+                  "rectangle before it is clipped to the channel (one colour per floe size, "
+                  "darker for upper layers; the seed's figures 1 to 3)")
+            if not drawn_reach:
+                name = dem_figures.plot_reach(data, fig_dir / "reach.png")
+                d.img(f"{FIG_DIR}/{name}", "The reach in plan with where the ice rectangle lies "
+                      "and every design's bridge lines, and per design a close-up of its piers "
+                      "to scale (the seed's figures 4 and 5)")
+                drawn_reach = True
+        except Exception as exc:  # a picture that cannot be drawn must not stop the report
+            d.p(f"{cond}: the layout or reach figure was not drawn ({type(exc).__name__}: {exc}).")
+
+
 def _ratio(a: float, b: float) -> float:
     return a / b if b > 0 else math.nan
 
@@ -527,6 +564,9 @@ def write_report(study: Path, crushing_pressure_pa: float | None = None,
         runs = [n for (s, c, dsg), n in numbers.items() if c == cond and n["piers"] > 0]
         jams = [n for n in runs if n["jammed"]]
         d.p(f"{cond}: {len(jams)} of {len(runs)} design runs with piers jammed.")
+
+    if figures:
+        _plan_figures(study, info, fig_dir, d)
 
     if figures and parts:
         d.h(2, "Figures")
