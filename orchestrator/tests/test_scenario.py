@@ -220,7 +220,14 @@ def test_geometry_files_are_looked_up_beside_the_scenario(tmp_path):
     (tmp_path / "centerline.csv").write_text("x_m,y_m\n0,0\n100,0\n")
     (tmp_path / "sections.csv").write_text("station_m,offset_m,elevation_m,manning_n\n")
     (tmp_path / "s.toml").write_text(tomlwrite.dumps(data))
-    assert S.load(tmp_path / "s.toml")["geometry.kind"] == "files"
+    loaded = S.load(tmp_path / "s.toml")
+    assert loaded["geometry.kind"] == "files"
+    # the resolved scenario (what the nodes are configured with and the run folder keeps) names
+    # the files that were checked, whatever folder a node runs in
+    for name in ("centerline_file", "sections_file"):
+        assert loaded[f"geometry.{name}"] == str((tmp_path / f"{name[:-5]}.csv").resolve())
+    again = S.loads(loaded.to_toml(), "again", Path("/nonexistent-folder"))
+    assert again["geometry.sections_file"] == loaded["geometry.sections_file"]
 
 
 def test_unreadable_and_malformed_files_are_one_clear_problem(tmp_path):

@@ -84,20 +84,15 @@ def scenario_files(directory: Path, reduced: bool) -> dict[str, Path]:
 
 
 def study_scenario(path: Path, seed: int, overrides: dict[str, Any]) -> _scenario.Scenario:
-    """The scenario of one condition and seed: the file's, with ``scenario.seed`` set, the
-    geometry file names made absolute (the nodes read them from their own working folder) and
-    the test overrides applied; validated again."""
+    """The scenario of one condition and seed: the file's (loading it makes the geometry file
+    names absolute), with ``scenario.seed`` set and the test overrides applied; validated
+    again."""
     try:
         scen = _scenario.load(path)
     except _scenario.ScenarioError as exc:
         raise StudyRefused(str(exc)) from None
     data = json.loads(json.dumps(scen.data))
     data["scenario"]["seed"] = seed
-    g = data["geometry"]
-    if g["kind"] == "files":
-        for key in ("centerline_file", "sections_file"):
-            f = Path(g[key])
-            g[key] = str(f if f.is_absolute() else (scen.base_dir / f).resolve())
     condition = path.stem
     for dotted, value in overrides.items():
         if dotted in CONDITIONS:

@@ -67,7 +67,21 @@ def loads(text: str, source: str = "<scenario>", base_dir: Path | None = None) -
         problems = cross_check(resolved, base)
     if problems:
         raise ScenarioError(source, problems)
+    _absolute_geometry_files(resolved, base)
     return Scenario(resolved, source, base)
+
+
+def _absolute_geometry_files(resolved: dict[str, Any], base: Path) -> None:
+    """Geometry files named relative to the scenario's folder become absolute paths in the
+    resolved scenario, so the nodes (which may run in another working folder) and the run folder's
+    copy of the scenario name the files that were checked."""
+    g = resolved.get("geometry", {})
+    if g.get("kind") != "files":
+        return
+    for name in ("centerline_file", "sections_file"):
+        f = Path(g[name])
+        if not f.is_absolute():
+            g[name] = str((base / f).resolve())
 
 
 def load(path: str | Path) -> Scenario:

@@ -76,10 +76,12 @@ ENTRIES: tuple[Key | Table, ...] = (
           "both models; elevations are on one arbitrary datum."),
     Key("geometry.kind", CHOICE, "Where the channel comes from.", choices=("generated", "files")),
     Key("geometry.centerline_file", STR, "CSV file with columns `x_m,y_m`, upstream end first; a "
-        "relative path is taken from the scenario file's folder.", when=("kind", ("files",))),
+        "relative path is taken from the scenario file's folder (the resolved scenario names it "
+        "by absolute path).", when=("kind", ("files",))),
     Key("geometry.sections_file", STR, "CSV file with columns `station_m,offset_m,elevation_m,"
-        "manning_n`, one row per point, points of a section in order of offset.",
-        when=("kind", ("files",))),
+        "manning_n`, one row per point, points of a section in order of offset; a relative path "
+        "is taken from the scenario file's folder (the resolved scenario names it by absolute "
+        "path).", when=("kind", ("files",))),
     Table("geometry.channel", "A generated trapezoidal channel with floodplains on both sides, "
           "straight or with one circular bend. Its centerline starts at (0, 0) heading along +x, "
           "so in a straight channel x is the station and y is minus the offset.",
