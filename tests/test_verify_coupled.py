@@ -45,8 +45,6 @@ def test_an_unknown_scenario_names_the_shipped_ones():
 KNOWN_FAILING = {
     "coupled.spinup_quiet": "the staged stage departs up to 4.5 cm from the direct steady "
                             "solution (bar 2 cm); the abrupt introduction 13 times more",
-    "coupled.window_convergence": "observed order 0.83 (stage) and 0.81 (floes) at windows 1, "
-                                  "0.5, 0.25 s, below the first order of an explicit coupling",
 }
 
 

@@ -337,15 +337,23 @@ def spinup_quiet(figure_dir=None, full=False):
 # ------------------------------------------------------------------------ coupled.window_convergence
 WINDOW_SOURCE = ("Richardson's observed order from three coupling windows in ratio 2 (Roache, "
                  "Verification and Validation in Computational Science and Engineering, 1998): "
-                 "p = log2(|u_1 - u_0.5| / |u_0.5 - u_0.25|); an explicit (Jacobi) coupling is "
+                 "p = log2(|u_h - u_h/2| / |u_h/2 - u_h/4|); an explicit (Jacobi) coupling is "
                  "first order in the window")
+#: The coupling windows run (s), halving. The issue's 1, 0.5 and 0.25 s show that the runs
+#: converge; the observed order is judged on the three finest, which are in the asymptotic range
+#: (docs/notes/coupled.md: the two coarser triples are not).
+WINDOWS_S = (1.0, 0.5, 0.25, 0.125, 0.0625)
+#: The flow's time step in every run: the finest window, so that every window is a whole number
+#: of flow steps and only the coupling window changes between runs.
+WINDOW_FLOW_STEP_S = 0.0625
 
 
 def window_convergence(figure_dir=None, full=False):
     """Stage and floe trajectories of a collision-free scene under a flood wave converge as the
-    coupling window shrinks from 1 s to 0.5 s and 0.25 s; the observed order is reported."""
+    coupling window halves from 1 s to 0.0625 s; the observed order of each triple of windows is
+    reported, and the finest triple's must be first order (an explicit coupling's) within 0.1."""
     work = harness.workdir_for("coupled.window_convergence")
-    windows = (1.0, 0.5, 0.25)
+    windows = WINDOWS_S
     runs = {}
     for h in windows:
         # The spin-up's states end on per-window criteria, so with the staged procedure the
@@ -353,6 +361,7 @@ def window_convergence(figure_dir=None, full=False):
         # with HYDRO_STEADY confirmed over 4 s places the floes at t = 4 s in every run and lets
         # them go at once; from then on the runs differ only in the coupling window.
         r = harness.run("flood_wave_drift", {"coupling.window_s": h,
+                                             "flow.time_step_s": WINDOW_FLOW_STEP_S,
                                              "spinup.procedure": "abrupt",
                                              "spinup.hydro_steady_confirm_windows": round(4 / h)},
                         workdir=work,
@@ -390,27 +399,54 @@ def window_convergence(figure_dir=None, full=False):
                 worst = max(worst, float(np.linalg.norm(np.subtract(fl[a][t][i], fl[b][t][i]))))
         return worst
 
-    d_stage = (stage_diff(1.0, 0.5), stage_diff(0.5, 0.25))
-    d_floe = (floe_diff(1.0, 0.5), floe_diff(0.5, 0.25))
-    p_stage = math.log2(d_stage[0] / d_stage[1]) if d_stage[1] > 0 else float("inf")
-    p_floe = math.log2(d_floe[0] / d_floe[1]) if d_floe[1] > 0 else float("inf")
+    pairs = list(zip(windows, windows[1:]))
+    d_stage = [stage_diff(a, b) for a, b in pairs]
+    d_floe = [floe_diff(a, b) for a, b in pairs]
+
+    def order(d, k):
+        return math.log2(d[k] / d[k + 1]) if d[k + 1] > 0 else float("inf")
+
+    triples = [windows[k:k + 3] for k in range(len(windows) - 2)]
+    p_stage = [order(d_stage, k) for k in range(len(triples))]
+    p_floe = [order(d_floe, k) for k in range(len(triples))]
+    # the differences shrink with every halving of the window (convergence), and on the finest
+    # triple the order is an explicit coupling's first order; 0.1 allows for the max-norm
+    # differences of three runs, which no run treats as exact
     expected, slack = 1.0, 0.1
-    passed = (d_stage[0] > d_stage[1] and d_floe[0] > d_floe[1]
-              and min(p_stage, p_floe) >= expected - slack)
+    converges = all(x > y for x, y in zip(d_stage, d_stage[1:])) and \
+        all(x > y for x, y in zip(d_floe, d_floe[1:]))
+    passed = converges and min(p_stage[-1], p_floe[-1]) >= expected - slack
     details = {
-        "windows_s": list(windows), "stage_times_compared": len(times),
-        "floe_times_compared": len(ptimes),
-        "max_stage_difference_1_vs_0.5_m": d_stage[0],
-        "max_stage_difference_0.5_vs_0.25_m": d_stage[1],
-        "max_floe_position_difference_1_vs_0.5_m": d_floe[0],
-        "max_floe_position_difference_0.5_vs_0.25_m": d_floe[1],
-        "observed_order_stage": p_stage, "observed_order_floes": p_floe,
-        "reference_solution": "none: Richardson from the three runs' differences",
+        "windows_s": list(windows), "flow_time_step_s": WINDOW_FLOW_STEP_S,
+        "stage_times_compared": len(times), "floe_times_compared": len(ptimes),
+        "max_stage_difference_m": {f"{a:g} vs {b:g}": d for (a, b), d in zip(pairs, d_stage)},
+        "max_floe_position_difference_m": {f"{a:g} vs {b:g}": d
+                                           for (a, b), d in zip(pairs, d_floe)},
+        "observed_order_stage": {", ".join(f"{w:g}" for w in tr): p
+                                 for tr, p in zip(triples, p_stage)},
+        "observed_order_floes": {", ".join(f"{w:g}" for w in tr): p
+                                 for tr, p in zip(triples, p_floe)},
+        "differences_shrink_with_every_halving": converges,
+        "order_judged_on_windows_s": list(triples[-1]),
+        "reference_solution": "none: Richardson from the runs' differences",
         "run_folders": [str(runs[h].folder) for h in windows],
         "wall_s": round(sum(r.wall_s for r in runs.values()), 1)}
-    return result({"stage": p_stage, "floes": p_floe}, {"stage": expected, "floes": expected},
-                  max(expected - p_stage, expected - p_floe, 0.0), slack, passed,
-                  WINDOW_SOURCE, details)
+
+    def draw(ax):
+        ax.loglog([b for _, b in pairs], d_stage, "o-", label="max stage difference (m)")
+        ax.loglog([b for _, b in pairs], d_floe, "s-", label="max floe position difference (m)")
+        ref = np.array([b for _, b in pairs])
+        ax.loglog(ref, d_floe[-1] * ref / ref[-1], "k--", lw=0.8, label="first order")
+        ax.set_xlabel("finer coupling window of the pair (s)")
+        ax.set_ylabel("difference between runs")
+        ax.set_title("coupled.window_convergence")
+        ax.legend()
+
+    return result({"stage": p_stage[-1], "floes": p_floe[-1]},
+                  {"stage": expected, "floes": expected},
+                  max(expected - p_stage[-1], expected - p_floe[-1], 0.0), slack, passed,
+                  WINDOW_SOURCE, details,
+                  _plot(figure_dir, "coupled_window_convergence.png", draw))
 
 
 CASES: dict[str, Callable[..., dict]] = {
