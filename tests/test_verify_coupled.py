@@ -43,8 +43,10 @@ def test_an_unknown_scenario_names_the_shipped_ones():
 # Cases whose physics does not meet its bar yet (docs/notes/coupled.md gives the figures); strict,
 # so a change that makes one pass shows here and the mark must go.
 KNOWN_FAILING = {
-    "coupled.spinup_quiet": "the staged stage departs up to 4.5 cm from the direct steady "
-                            "solution (bar 2 cm); the abrupt introduction 13 times more",
+    "coupled.spinup_quiet": "within 2 cm of the direct steady solution through the 300 s ramp "
+                            "(1.0 cm) and SETTLED (0.65 cm), 3.6 cm in the minute after the "
+                            "release, where the ice moves and the steady reference treats it "
+                            "as still",
 }
 
 
