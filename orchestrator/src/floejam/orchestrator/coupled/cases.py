@@ -410,8 +410,8 @@ def window_convergence(figure_dir=None, full=False):
     p_stage = [order(d_stage, k) for k in range(len(triples))]
     p_floe = [order(d_floe, k) for k in range(len(triples))]
     # the differences shrink with every halving of the window (convergence), and on the finest
-    # triple the order is an explicit coupling's first order; 0.1 allows for the max-norm
-    # differences of three runs, which no run treats as exact
+    # triple the order is an explicit coupling's first order; 0.1 allows for the scatter of an
+    # order taken from max-norm differences of three runs, none of them exact
     expected, slack = 1.0, 0.1
     converges = all(x > y for x, y in zip(d_stage, d_stage[1:])) and \
         all(x > y for x, y in zip(d_floe, d_floe[1:]))
