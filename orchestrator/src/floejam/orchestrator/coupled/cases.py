@@ -129,6 +129,201 @@ def terminal_drift(figure_dir=None, full=False):
                   _plot(figure_dir, "coupled_terminal_drift.png", draw))
 
 
+# ------------------------------------------------------------------------ coupled.heave_tracks_stage
+HEAVE_SOURCE = ("Archimedes: a level floe at rest floats at the draft d where rho_w V_sub(d) = m, "
+                "V_sub the exact volume of its solid (a disk of radius R1 dilated by a sphere of "
+                "radius R2) below the water plane, in closed form from its horizontal slices and "
+                "solved here by bisection (not the engine's routine); the local stage is the one "
+                "the DEM reaches at the end of the window, at the floe's station (seed section "
+                "2.3, step 6: vertical drag from d(stage)/dt)")
+
+
+def level_floe_volume_below_m3(draft_m: float, core_radius_m: float, dilation_m: float) -> float:
+    """Volume of a level floe below a horizontal plane ``draft_m`` above its bottom. At height y
+    from the mid-plane the floe's horizontal section is a disk of radius R1 + sqrt(R2^2 - y^2),
+    so with u = draft - R2 (clipped to the solid)
+
+        V = pi int_{-R2}^{u} (R1 + sqrt(R2^2 - y^2))^2 dy
+          = pi [(R1^2 + R2^2)(u + R2) - (u^3 + R2^3) / 3
+                + R1 (u sqrt(R2^2 - u^2) + R2^2 asin(u / R2) + pi R2^2 / 2)],
+
+    whose value at u = R2 is Pappus's volume of the whole solid."""
+    r1, r2 = float(core_radius_m), float(dilation_m)
+    u = min(max(float(draft_m) - r2, -r2), r2)
+    return math.pi * ((r1 ** 2 + r2 ** 2) * (u + r2) - (u ** 3 + r2 ** 3) / 3.0
+                      + r1 * (u * math.sqrt(max(r2 ** 2 - u ** 2, 0.0))
+                              + r2 ** 2 * math.asin(u / r2) + 0.5 * math.pi * r2 ** 2))
+
+
+def level_floe_equilibrium_draft_m(mass_kg: float, core_radius_m: float, dilation_m: float,
+                                   water_density_kg_m3: float) -> float:
+    """Draft of a level floe at rest on still water: rho_w V_sub(d) = m, by bisection on
+    [0, 2 R2] (V_sub increases with d); a floe too heavy to float is refused."""
+    target = float(mass_kg) / float(water_density_kg_m3)
+    lo, hi = 0.0, 2.0 * float(dilation_m)
+    if level_floe_volume_below_m3(hi, core_radius_m, dilation_m) < target:
+        raise ValueError(f"a floe of {mass_kg:g} kg (R1 {core_radius_m:g} m, R2 {dilation_m:g} m) "
+                         f"does not float in water of {water_density_kg_m3:g} kg/m3")
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if level_floe_volume_below_m3(mid, core_radius_m, dilation_m) < target:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-15 * max(1.0, hi):
+            break
+    return 0.5 * (lo + hi)
+
+
+def _heave_probe(flow_model, dem_model) -> dict:
+    """What a heave probe needs from the restored DEM beyond the floe states: every floe's
+    station (the engine's own channel map), its tilt, and the floe contacts."""
+    eng = dem_model.engine
+    station, _ = eng.floe_stations()
+    q = np.array(eng.orientations, dtype=float)
+    # the floe axis is body z; its vertical component is cos(tilt) = 1 - 2 (x^2 + y^2)
+    cos_tilt = np.clip(1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2), -1.0, 1.0)
+    return {"station_m": np.array(station, dtype=float), "tilt_rad": np.arccos(np.abs(cos_tilt)),
+            "contacts": int(len(eng.contacts()["id_a"]))}
+
+
+def _rise_of(series) -> tuple[float, float, float]:
+    """(start, end, height) of the rise in a downstream stage hydrograph [[t, stage], ...]: from
+    the last point at the initial stage to the last point."""
+    t = [float(p[0]) for p in series]
+    z = [float(p[1]) for p in series]
+    start = max(t[i] for i in range(len(t)) if z[i] == z[0])
+    return start, t[-1], z[-1] - z[0]
+
+
+def _draft_history(res: harness.CoupledResult, rho_w: float) -> list[dict]:
+    """Per probe taken while the floes were held: each floe's draft (local stage the DEM used
+    minus the height of the floe's bottom, centre minus R2) less its equilibrium draft."""
+    eq: dict[int, float] = {}
+    out = []
+    for p in res.probes:
+        f = p.floes
+        if f is None or f.stage_used_m is None or p.extra is None or not len(f.ids):
+            continue
+        core = f.radii_m - f.dilations_m
+        for i, fid in enumerate(f.ids.tolist()):
+            if fid not in eq:
+                eq[fid] = level_floe_equilibrium_draft_m(float(f.masses_kg[i]), float(core[i]),
+                                                         float(f.dilations_m[i]), rho_w)
+        stage = np.interp(p.extra["station_m"], p.flow.stations_m, f.stage_used_m)
+        draft = stage - (f.positions_m[:, 2] - f.dilations_m)
+        out.append({"t_s": p.t_s, "state": p.state, "ids": f.ids.copy(),
+                    "diameter_m": 2.0 * f.radii_m, "stage_m": stage,
+                    "error_m": draft - np.array([eq[i] for i in f.ids.tolist()]),
+                    "vz_ms": f.velocities_ms[:, 2].copy(), "tilt_rad": p.extra["tilt_rad"],
+                    "contacts": p.extra["contacts"],
+                    "error_vs_flow_stage_m": draft - np.array([eq[i] for i in f.ids.tolist()])
+                    + np.interp(p.extra["station_m"], p.flow.stations_m, p.flow.stage_m) - stage,
+                    "flow_stage_m": np.interp(p.extra["station_m"], p.flow.stations_m,
+                                              p.flow.stage_m)})
+    return out
+
+
+def heave_tracks_stage(figure_dir=None, full=False):
+    """Held horizontally while the downstream stage rises 0.5 m in 60 s, every floe's draft stays
+    within 2 cm of its equilibrium draft under the local stage; without the vertical drag (the
+    water's vertical velocity d(stage)/dt in the drag and the radiation damping) the largest
+    floes lag by more, more than with it and more than the small floes."""
+    work = harness.workdir_for("coupled.heave_tracks_stage")
+    runs = {}
+    for label, drag in (("with_vertical_drag", True), ("without_vertical_drag", False)):
+        r = harness.run("held_heave", {"fluid.vertical_drag": drag}, workdir=work, label=label,
+                        probe=lambda state, w, t, design: state == "VERTICAL",
+                        probe_extra=_heave_probe)
+        if r.status != "DONE":
+            return harness.failed_run(r, HEAVE_SOURCE)
+        runs[label] = r
+    scen = runs["with_vertical_drag"].scenario
+    rho_w = float(scen.get("fluid", {}).get("water_density_kg_m3", 1000.0))
+    rise_from, rise_to, rise_m = _rise_of(scen["flow"]["downstream"]["stage_series"])
+    tol = 0.02
+    summary, series = {}, {}
+    for label, r in runs.items():
+        held_to = r.transition_time_s("VERTICAL")
+        hist = _draft_history(r, rho_w)
+        if held_to < rise_to or not hist:
+            return result(None, 0.0, None, tol, False, HEAVE_SOURCE,
+                          {"failure": f"{label}: the floes were held until {held_to:g} s, the "
+                           f"rise ends at {rise_to:g} s; {len(hist)} probes while held",
+                           "run_folder": str(r.folder)})
+        checked = [h for h in hist if h["t_s"] >= rise_from - 1e-9]
+        before = [h for h in hist if h["t_s"] < rise_from - 1e-9]
+        d = checked[0]["diameter_m"]
+        classes = sorted({round(float(x), 3) for x in d})
+        per_class = {}
+        for c in classes:
+            sel = np.isclose(d, c)
+            worst = [float(np.max(np.abs(h["error_m"][sel]))) for h in checked]
+            k = int(np.argmax(worst))
+            signed = checked[k]["error_m"][sel]
+            per_class[f"{c:g}"] = {
+                "floes": int(sel.sum()), "max_abs_draft_error_m": worst[k],
+                "at_t_s": checked[k]["t_s"],
+                "signed_error_there_m": float(signed[np.argmax(np.abs(signed))]),
+                "max_abs_draft_error_in_rise_m": max(
+                    (w for w, h in zip(worst, checked) if h["t_s"] <= rise_to + 1e-9),
+                    default=None),
+                "max_abs_draft_error_before_rise_m": max(
+                    (float(np.max(np.abs(h["error_m"][sel]))) for h in before), default=None),
+                # the same against the flow model's own stage at the end of the window, which the
+                # DEM reaches only by extrapolation under the Jacobi coupling
+                "max_abs_draft_error_vs_flow_stage_m": max(
+                    float(np.max(np.abs(h["error_vs_flow_stage_m"][sel]))) for h in checked)}
+            series.setdefault(label, {})[c] = ([h["t_s"] for h in checked], worst)
+        stage_change = [float(np.max(h["stage_m"]) - np.min(h["stage_m"])) for h in checked]
+        rise_at_floes = checked[-1]["stage_m"] - checked[0]["stage_m"]
+        summary[label] = {
+            "per_diameter_m": per_class,
+            "max_abs_draft_error_m": max(v["max_abs_draft_error_m"] for v in per_class.values()),
+            "held_from_s": r.transition_time_s("ICE_PLACED"), "held_until_s": held_to,
+            "probes_checked": len(checked), "probes_before_rise": len(before),
+            "stage_rise_at_floes_m": [float(np.min(rise_at_floes)), float(np.max(rise_at_floes))],
+            "stage_spread_over_floes_max_m": max(stage_change),
+            "dem_stage_minus_flow_stage_at_floes_max_m": max(
+                float(np.max(np.abs(h["stage_m"] - h["flow_stage_m"]))) for h in checked),
+            "max_tilt_rad": max(float(np.max(h["tilt_rad"])) for h in checked),
+            "max_floe_contacts": max(h["contacts"] for h in hist),
+            "run_folder": str(r.folder), "wall_s": round(r.wall_s, 1)}
+    w, wo = summary["with_vertical_drag"], summary["without_vertical_drag"]
+    big = max(w["per_diameter_m"], key=float)
+    small = min(w["per_diameter_m"], key=float)
+    big_with = w["per_diameter_m"][big]["max_abs_draft_error_m"]
+    big_without = wo["per_diameter_m"][big]["max_abs_draft_error_m"]
+    small_without = wo["per_diameter_m"][small]["max_abs_draft_error_m"]
+    lag_more = big_without > big_with and big_without > small_without
+    passed = (w["max_abs_draft_error_m"] <= tol and len(w["per_diameter_m"]) >= 2
+              and w["max_floe_contacts"] == 0 and wo["max_floe_contacts"] == 0 and lag_more)
+    details = {"downstream_rise": {"from_s": rise_from, "to_s": rise_to, "height_m": rise_m},
+               "checked_from_s": rise_from, **summary,
+               "largest_diameter_m": float(big), "largest_floes_lag_more_without": lag_more,
+               "wall_s": round(sum(r.wall_s for r in runs.values()), 1)}
+
+    def draw(ax):
+        for label, style in (("with_vertical_drag", "-"), ("without_vertical_drag", "--")):
+            for j, (c, (t, worst)) in enumerate(sorted(series[label].items(), reverse=True)):
+                ax.plot(t, worst, f"C{j}{style}",
+                        label=f"{c:g} m floes, {label.replace('_', ' ')}")
+        ax.axhline(tol, color="k", lw=0.8, ls=":", label="2 cm")
+        ax.axvspan(rise_from, rise_to, color="0.9", zorder=0)
+        ax.set_xlabel("model time (s); shaded: the downstream stage rises")
+        ax.set_ylabel("max |draft - equilibrium draft| (m)")
+        ax.set_title("coupled.heave_tracks_stage")
+        ax.legend(fontsize=7)
+
+    bound_without = max(big_with, small_without)
+    return result({"max_abs_draft_error_m": w["max_abs_draft_error_m"],
+                   "largest_floes_without_vertical_drag_m": big_without},
+                  {"max_abs_draft_error_m": 0.0,
+                   "largest_floes_without_vertical_drag_m": f"> {bound_without:.4g}"},
+                  w["max_abs_draft_error_m"], tol, passed, HEAVE_SOURCE, details,
+                  _plot(figure_dir, "coupled_heave_tracks_stage.png", draw))
+
+
 # ------------------------------------------------------------------------ coupled.conservation
 CONSERVATION_SOURCE = ("bookkeeping identity: floes in the reach + passed downstream + removed at "
                        "a bank or upstream = floes placed, and the engine holds exactly the floes "
@@ -415,6 +610,7 @@ def window_convergence(figure_dir=None, full=False):
 
 CASES: dict[str, Callable[..., dict]] = {
     "coupled.spinup_quiet": spinup_quiet,
+    "coupled.heave_tracks_stage": heave_tracks_stage,
     "coupled.terminal_drift": terminal_drift,
     "coupled.conservation": conservation,
     "coupled.window_convergence": window_convergence,

@@ -83,6 +83,9 @@ class FloeStates:
     masses_kg: np.ndarray        # (N,)
     out: dict[int, str]          # floes taken out of the reach, with the reason
     counts: dict[str, int]       # placed, passed_downstream, removed_bank, removed_upstream
+    # the stage per section the DEM headed for at the end of the window (its flow input there,
+    # which it reached at that time); None before any flow state came
+    stage_used_m: np.ndarray | None = None
 
 
 @dataclass
@@ -200,6 +203,7 @@ def _decode_dem(snapshot: bytes, data: Mapping, design: str | None,
     model.restore(state["model"])
     eng = model.engine
     b = model.book
+    used = state.get("flow_used")
     return FloeStates(ids=np.array(eng.ids), positions_m=np.array(eng.positions),
                       velocities_ms=np.array(eng.velocities),
                       orientations=np.array(eng.orientations), radii_m=np.array(eng.radii),
@@ -207,7 +211,9 @@ def _decode_dem(snapshot: bytes, data: Mapping, design: str | None,
                       out=dict(b.out),
                       counts={"placed": b.placed, "passed_downstream": b.passed_downstream,
                               "removed_bank": b.removed_bank,
-                              "removed_upstream": b.removed_upstream})
+                              "removed_upstream": b.removed_upstream},
+                      stage_used_m=None if used is None
+                      else np.array(used["stage_m"], dtype=float))
 
 
 def _decode_flow(snapshot: bytes, data: Mapping, models: dict | None = None):
