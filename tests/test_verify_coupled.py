@@ -11,7 +11,8 @@ import pytest
 
 from floejam.orchestrator.cli import installed_nodes
 from floejam.orchestrator.coupled import SUITE, harness
-from floejam.orchestrator.coupled.cases import (CASES, level_floe_equilibrium_draft_m,
+from floejam.orchestrator.coupled.cases import (CASES, _bessel_j1,
+                                                level_floe_equilibrium_draft_m,
                                                 level_floe_volume_below_m3)
 from floejam.orchestrator.scenario import loads as load_scenario
 from floejam.orchestrator.scenario import tomlwrite
@@ -75,6 +76,12 @@ def test_level_floe_equilibrium_draft(diameter_m):
     assert 1000.0 * level_floe_volume_below_m3(d, r1, r2) == pytest.approx(mass, rel=1e-13)
     assert d == pytest.approx(float(layout.equilibrium_draft_m(r1, r2, 917.0, 1000.0)),
                               abs=1e-12)
+
+
+@pytest.mark.parametrize("x", [0.1, 0.7, 2.15, 5.0])
+def test_the_bessel_series_of_the_lag_estimate(x):
+    special = pytest.importorskip("scipy.special")
+    assert _bessel_j1(x) == pytest.approx(float(special.j1(x)), rel=1e-13, abs=1e-15)
 
 
 def test_a_floe_that_cannot_float_is_refused():

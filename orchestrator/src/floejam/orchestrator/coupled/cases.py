@@ -175,6 +175,37 @@ def level_floe_equilibrium_draft_m(mass_kg: float, core_radius_m: float, dilatio
     return 0.5 * (lo + hi)
 
 
+def _bessel_j1(x: float) -> float:
+    """J1(x) by its power series (x of a few units here: 40 terms are far beyond round-off)."""
+    term, total = 0.5 * x, 0.0
+    for m in range(40):
+        total += term
+        term *= -(0.5 * x) ** 2 / ((m + 1) * (m + 2))
+    return total
+
+
+def quasi_steady_lag_m(mass_kg: float, core_radius_m: float, dilation_m: float,
+                       water_density_kg_m3: float, stage_rate_m_s: float) -> float:
+    """How far a level floe lags a surface rising steadily at ``stage_rate_m_s`` when its heave
+    is damped against still water (no vertical water velocity): the linear damping B_33 of
+    docs/fluid_forces.md at the floe's heave frequency, B_33 = rho omega k A_wp^2 / 2
+    [2 J1(k a_w) / (k a_w)]^2 with k = omega^2 / g, a_w = sqrt(A_wp / pi), omega^2 the
+    waterplane stiffness rho g A_wp over the mass plus the deep-water heave added mass
+    (4/3) rho a^3 (a the plan radius), balanced by the stiffness: lag = B_33 rate / (rho g A_wp).
+    The quadratic drag on the slip is left out (of order 1e-5 of it here)."""
+    rho, r1, r2 = float(water_density_kg_m3), float(core_radius_m), float(dilation_m)
+    d = level_floe_equilibrium_draft_m(mass_kg, r1, r2, rho)
+    u = d - r2
+    r_w = r1 + math.sqrt(max(r2 ** 2 - u ** 2, 0.0))
+    a_wp = math.pi * r_w ** 2
+    stiffness = rho * G_M_S2 * a_wp
+    omega = math.sqrt(stiffness / (mass_kg + 4.0 / 3.0 * rho * (r1 + r2) ** 3))
+    k = omega ** 2 / G_M_S2
+    x = k * r_w
+    b33 = rho * omega * k * a_wp ** 2 / 2.0 * (2.0 * _bessel_j1(x) / x) ** 2
+    return b33 * stage_rate_m_s / stiffness
+
+
 def _heave_probe(flow_model, dem_model) -> dict:
     """What a heave probe needs from the restored DEM beyond the floe states: every floe's
     station (the engine's own channel map), its tilt, and the floe contacts."""
@@ -214,6 +245,7 @@ def _draft_history(res: harness.CoupledResult, rho_w: float) -> list[dict]:
         draft = stage - (f.positions_m[:, 2] - f.dilations_m)
         out.append({"t_s": p.t_s, "state": p.state, "ids": f.ids.copy(),
                     "diameter_m": 2.0 * f.radii_m, "stage_m": stage,
+                    "mass_kg": f.masses_kg.copy(), "core_m": core, "dilation_m": f.dilations_m,
                     "error_m": draft - np.array([eq[i] for i in f.ids.tolist()]),
                     "vz_ms": f.velocities_ms[:, 2].copy(), "tilt_rad": p.extra["tilt_rad"],
                     "contacts": p.extra["contacts"],
@@ -254,6 +286,7 @@ def heave_tracks_stage(figure_dir=None, full=False):
         checked = [h for h in hist if h["t_s"] >= rise_from - 1e-9]
         before = [h for h in hist if h["t_s"] < rise_from - 1e-9]
         d = checked[0]["diameter_m"]
+        mass, core, r2 = checked[0]["mass_kg"], checked[0]["core_m"], checked[0]["dilation_m"]
         classes = sorted({round(float(x), 3) for x in d})
         per_class = {}
         for c in classes:
@@ -273,7 +306,12 @@ def heave_tracks_stage(figure_dir=None, full=False):
                 # the same against the flow model's own stage at the end of the window, which the
                 # DEM reaches only by extrapolation under the Jacobi coupling
                 "max_abs_draft_error_vs_flow_stage_m": max(
-                    float(np.max(np.abs(h["error_vs_flow_stage_m"][sel]))) for h in checked)}
+                    float(np.max(np.abs(h["error_vs_flow_stage_m"][sel]))) for h in checked),
+                # what a linear damping against still water gives at the nominal rise rate: the
+                # size of the lag without the vertical water velocity
+                "quasi_steady_lag_damped_against_still_water_m": quasi_steady_lag_m(
+                    float(mass[sel][0]), float(core[sel][0]), float(r2[sel][0]), rho_w,
+                    rise_m / (rise_to - rise_from))}
             series.setdefault(label, {})[c] = ([h["t_s"] for h in checked], worst)
         stage_change = [float(np.max(h["stage_m"]) - np.min(h["stage_m"])) for h in checked]
         rise_at_floes = checked[-1]["stage_m"] - checked[0]["stage_m"]
