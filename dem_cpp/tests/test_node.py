@@ -16,51 +16,15 @@ from floejam.dem import scenario_model as sm
 from floejam.protocol import SCHEMA, Keys, Message, decode, encode
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import channel_scene as scene  # noqa: E402
 from dem_model_double import ModelDouble  # noqa: E402
 
 RUN = "dem-node-test"
 KEYS = Keys(RUN)
 DT = 1.0
-SECTIONS = 11
+SECTIONS = scene.SECTIONS
 
-SCENARIO = """
-[scenario]
-name = "small"
-seed = 3
-[geometry]
-kind = "generated"
-[geometry.channel]
-length_m = 200.0
-section_spacing_m = 20.0
-bed_width_m = 20.0
-bank_slope = 2.0
-bankfull_depth_m = 3.0
-bed_elevation_m = 10.0
-bed_slope = 0.0003
-floodplain_width_m = 10.0
-floodplain_rise_m = 4.0
-manning_n_channel = 0.03
-manning_n_floodplain = 0.05
-bend_angle_deg = 0.0
-[ice]
-layout = "hexagonal"
-concentration = 0.62
-layers = 1
-density_kg_m3 = 917.0
-[ice.rectangle]
-length_m = 30.0
-width_m = 20.0
-center_station_m = 60.0
-[[ice.populations]]
-name = "small"
-role = "array"
-diameter_m = 3.0
-thickness_m = 1.0
-[contact]
-law = "seed"
-stiffness_modulus_pa = 1e7
-damping_ratio = 0.9
-friction_floe = 0.5
+SCENARIO = scene.scenario_text("small", 30.0, 20.0, """
 [coupling]
 ack_timeout_s = 5.0
 [designs.two_piers]
@@ -73,7 +37,7 @@ diameter_m = 1.0
 x_m = 150.0
 y_m = 4.0
 diameter_m = 1.0
-"""
+""")
 
 
 def step_values(scheme="JACOBI", phase="HYDRO_STEADY", hold=0, water=0, fraction=0.0,
@@ -88,12 +52,8 @@ def step_values(scheme="JACOBI", phase="HYDRO_STEADY", hold=0, water=0, fraction
 
 def flow_fields(window, n=SECTIONS):
     """A flow state that changes from window to window (stage rising by 1 cm a window)."""
-    s = np.linspace(0.0, 200.0, n)
-    return {"stage_m": 12.0 + 0.01 * window - 1e-4 * s,
-            "under_ice_velocity_ms": np.full(n, 0.8 + 0.02 * window),
-            "stage_rate_ms": np.full(n, 0.01),
-            "surface_slope": np.full(n, 1e-4),
-            "discharge_m3s": np.full(n, 30.0)}
+    return scene.flow_state(stage_offset_m=0.01 * window, velocity_ms=0.8 + 0.02 * window,
+                            stage_rate_ms=0.01, n=n)
 
 
 class Clock:
@@ -670,13 +630,8 @@ y_m = 3.0""")
 @needs_fluid
 def test_floes_driven_onto_piers_load_them_and_the_window_figures_agree():
     data = sm.parse_scenario(PIER_SCENARIO)
-    m = sm.model_from_scenario(data, "two_piers")
-    stage = flow_fields(0)["stage_m"]
-    m.place_floes(stage)
+    m = scene.driven_model(data, "two_piers", flow_fields(0)["stage_m"], speed_ms=1.5)
     assert m.engine.n_piers == 2 and m.engine.n_triangles > 0
-    v = np.zeros((m.engine.n_bodies, 3))
-    v[:, 0] = 1.5
-    m.engine.set_velocities(v)
     flow = {**flow_fields(0), "under_ice_velocity_ms": np.full(SECTIONS, 1.5)}
     windows = []
     for k in range(4):
@@ -698,11 +653,7 @@ def test_floes_driven_onto_piers_load_them_and_the_window_figures_agree():
 def _pier_run(interval_s: float, windows: int = 3):
     data = sm.parse_scenario(PIER_SCENARIO)
     data.setdefault("outputs", {})["pier_series_interval_s"] = interval_s
-    m = sm.model_from_scenario(data, "two_piers")
-    m.place_floes(flow_fields(0)["stage_m"])
-    v = np.zeros((m.engine.n_bodies, 3))
-    v[:, 0] = 1.5
-    m.engine.set_velocities(v)
+    m = scene.driven_model(data, "two_piers", flow_fields(0)["stage_m"], speed_ms=1.5)
     flow = {**flow_fields(0), "under_ice_velocity_ms": np.full(SECTIONS, 1.5)}
     out = []
     for _ in range(windows):
@@ -748,12 +699,7 @@ def test_the_pier_series_is_the_per_step_series_at_the_chosen_interval():
 @needs_fluid
 def test_a_design_restored_from_the_spin_up_state_gets_its_piers():
     data = sm.parse_scenario(SCENARIO)
-    spin = sm.model_from_scenario(data, None)
-    spin.place_floes(flow_fields(0)["stage_m"])
-    spin.advance(flow_fields(0), flow_fields(1), DT, hold_horizontal=True)
-    state = spin.snapshot()
-    design = sm.model_from_scenario(data, "two_piers")
-    design.restore(state)
+    spin, design = scene.design_from_spin_up(data, "two_piers", flow_fields(0), flow_fields(1), DT)
     assert design.engine.n_piers == 2
     assert design.engine.n_triangles == spin.engine.n_triangles
     design.advance(flow_fields(1), flow_fields(2), DT, hold_horizontal=True)

@@ -2,12 +2,17 @@
 the floes contact, whose loads are summed per plate like a pier's (force vector, window mean,
 largest force and the vector at it, impulse, overturning moment about the plate's base)."""
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import floejam.dem as dem
 from floejam.dem import scenario_model as sm
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import channel_scene as scene  # noqa: E402
 
 SEED = "seed/hopkins_daly"
 
@@ -129,44 +134,7 @@ def test_snapshot_restores_plates_and_their_window_bit_for_bit():
 
 
 # ------------------------------------------------------------------ the DEM model
-SCENARIO = """
-[scenario]
-name = "boom"
-seed = 3
-[geometry]
-kind = "generated"
-[geometry.channel]
-length_m = 200.0
-section_spacing_m = 20.0
-bed_width_m = 20.0
-bank_slope = 2.0
-bankfull_depth_m = 3.0
-bed_elevation_m = 10.0
-bed_slope = 0.0003
-floodplain_width_m = 10.0
-floodplain_rise_m = 4.0
-manning_n_channel = 0.03
-manning_n_floodplain = 0.05
-bend_angle_deg = 0.0
-[ice]
-layout = "hexagonal"
-concentration = 0.62
-layers = 1
-density_kg_m3 = 917.0
-[ice.rectangle]
-length_m = 15.0
-width_m = 16.0
-center_station_m = 60.0
-[[ice.populations]]
-name = "small"
-role = "array"
-diameter_m = 3.0
-thickness_m = 1.0
-[contact]
-law = "seed"
-stiffness_modulus_pa = 1e7
-damping_ratio = 0.9
-friction_floe = 0.5
+SCENARIO = scene.scenario_text("boom", 15.0, 16.0, """
 [designs.boom]
 description = "a boom across the channel at station 75 m and a pier"
 [[designs.boom.plates]]
@@ -183,16 +151,12 @@ x1_m = 75.0
 y1_m = -5.0
 x2_m = 75.0
 y2_m = 5.0
-"""
-SECTIONS = 11
+""")
 DT = 1.0
 
 
 def flow(velocity=1.5):
-    s = np.linspace(0.0, 200.0, SECTIONS)
-    return {"stage_m": 12.0 - 1e-4 * s, "under_ice_velocity_ms": np.full(SECTIONS, velocity),
-            "stage_rate_ms": np.zeros(SECTIONS), "surface_slope": np.full(SECTIONS, 1e-4),
-            "discharge_m3s": np.full(SECTIONS, 30.0)}
+    return scene.flow_state(velocity_ms=velocity)
 
 
 def test_design_plates_are_built_from_the_scenario():
@@ -233,13 +197,9 @@ def test_floes_driven_onto_a_boom_are_held_and_load_it_as_a_structure_row():
     """Floes carried at 1.5 m/s onto a boom across the channel stop at it; the pier_loads rows
     are the design's pier, then its plate; the plate's mean force points downstream."""
     data = sm.parse_scenario(SCENARIO)
-    m = sm.model_from_scenario(data, "boom")
+    m = scene.driven_model(data, "boom", flow()["stage_m"], speed_ms=1.5)
     assert (m.n_piers, m.n_plates, m.n_structures) == (1, 1, 2)
-    m.place_floes(flow()["stage_m"])
     assert m.engine.n_plates == 1
-    v = np.zeros((m.engine.n_bodies, 3))
-    v[:, 0] = 1.5
-    m.engine.set_velocities(v)
     means = []
     for _ in range(12):
         m.advance(flow(), flow(), DT, hold_horizontal=False)
@@ -256,11 +216,7 @@ def test_floes_driven_onto_a_boom_are_held_and_load_it_as_a_structure_row():
 
 def test_a_design_restored_from_the_spin_up_state_gets_its_plates():
     data = sm.parse_scenario(SCENARIO)
-    spin = sm.model_from_scenario(data, None)
-    spin.place_floes(flow()["stage_m"])
-    spin.advance(flow(), flow(), DT, hold_horizontal=True)
-    boom = sm.model_from_scenario(data, "boom")
-    boom.restore(spin.snapshot())
+    _, boom = scene.design_from_spin_up(data, "boom", flow(), flow(), DT)
     assert boom.engine.n_plates == 1 and boom.engine.n_piers == 1
     boom.advance(flow(), flow(), DT, hold_horizontal=False)
     assert [v.shape for v in boom.pier_loads().values()] == [(2,)] * 8
