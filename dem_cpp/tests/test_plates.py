@@ -2,7 +2,9 @@
 the floes contact, whose loads are summed per plate like a pier's (force vector, window mean,
 largest force and the vector at it, impulse, overturning moment about the plate's base)."""
 import math
+import struct
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -131,6 +133,47 @@ def test_snapshot_restores_plates_and_their_window_bit_for_bit():
     wr, wf = ref.plate_load_window(), fresh.plate_load_window()
     for k in wr:
         assert np.array_equal(wr[k], wf[k]), k
+
+
+def shortened_section(blob, tag):
+    """The snapshot with the float64 array of section `tag` one element short, its CRC-32 (the
+    last 4 bytes, zlib's polynomial) made good again so that only the length is wrong."""
+    raw = bytes(blob)
+    key = tag.encode().ljust(8, b"\0")
+    assert raw.count(key) == 1, tag
+    at = raw.index(key) + 8
+    count = struct.unpack_from("<Q", raw, at)[0]
+    assert count >= 1, tag
+    body = raw[:at] + struct.pack("<Q", count - 1) + raw[at + 8:at + 8 + 8 * (count - 1)] \
+        + raw[at + 8 + 8 * count:-4]
+    return body + struct.pack("<I", zlib.crc32(body))
+
+
+@pytest.mark.parametrize("tag, message", [
+    ("pmoment", "pier loads"), ("pimpulse", "pier loads"), ("pmaxf", "pier loads"),
+    ("pmaxm", "pier loads"), ("qimpulse", "plates"), ("qpeakf", "plates"), ("qmaxm", "plates"),
+    ("qmagimp", "plates"),
+])
+def test_a_snapshot_with_a_load_window_of_the_wrong_length_is_refused(tag, message):
+    """Every array of the pier and plate load windows is checked against the structure count on
+    restore, and a refused snapshot leaves the engine as it was."""
+    ref = engine()
+    ref.add_piers(np.array([[-1.51, 4.0]]), 1.0, -4.0, 6.0)
+    run_impact(ref, steps=200)
+    blob = ref.snapshot()
+    fresh = engine()
+    fresh.restore(blob)                    # the snapshot as written restores
+    assert fresh.n_piers == 1 and fresh.n_plates == 1
+    target = engine()
+    run_impact(target, steps=100)
+    before = (target.time_s, target.positions.copy(), target.plate_load_window(reset=False))
+    with pytest.raises(ValueError, match=f"snapshot is malformed: {message}"):
+        target.restore(shortened_section(blob, tag))
+    assert (target.n_piers, target.n_plates, target.time_s) == (0, 1, before[0])
+    assert np.array_equal(target.positions, before[1])
+    after = target.plate_load_window(reset=False)
+    for k in after:
+        assert np.array_equal(after[k], before[2][k]), k
 
 
 # ------------------------------------------------------------------ the DEM model

@@ -34,6 +34,30 @@ py::array_t<double> rows(const std::vector<double>& v, py::ssize_t n, py::ssize_
   return a;
 }
 
+// The last force evaluation on n structures (piers or plates), each n x 3.
+py::dict last_loads(const std::vector<double>& force, const std::vector<double>& moment) {
+  const py::ssize_t n = static_cast<py::ssize_t>(force.size() / 3);
+  py::dict d;
+  d["force_N"] = rows(force, n, 3);
+  d["moment_Nm"] = rows(moment, n, 3);
+  return d;
+}
+
+// A load window as a dict; a window that keeps the peak (the plates') adds the force vector at
+// it after the largest |force|, and the impulse of |force| after the impulse.
+py::dict window_dict(const fd::LoadWindowReport& w) {
+  const py::ssize_t n = static_cast<py::ssize_t>(w.max_force_N.size());
+  py::dict d;
+  d["mean_force_N"] = rows(w.mean_force_N, n, 3);
+  d["max_force_N"] = rows(w.max_force_N, n, 0);
+  if (w.keeps_peak) d["peak_force_N"] = rows(w.peak_force_N, n, 3);
+  d["impulse_Ns"] = rows(w.impulse_Ns, n, 3);
+  if (w.keeps_peak) d["magnitude_impulse_Ns"] = rows(w.magnitude_impulse_Ns, n, 0);
+  d["max_moment_Nm"] = rows(w.max_moment_Nm, n, 0);
+  d["duration_s"] = w.duration_s;
+  return d;
+}
+
 }  // namespace
 
 void bind_structures(py::module_& m) {
@@ -74,56 +98,20 @@ void bind_structures(py::module_& m) {
           "needs the seed law.");
   cls.def_property_readonly("n_plates", [](const fd::Engine& e) { return e.structures().plates.count(); });
   cls.def("plate_loads",
-          [](const fd::Engine& e) {
-            const auto& L = e.structures().plates;
-            const py::ssize_t Q = static_cast<py::ssize_t>(L.count());
-            py::dict d;
-            d["force_N"] = rows(L.force, Q, 3);
-            d["moment_Nm"] = rows(L.moment, Q, 3);
-            return d;
-          },
+          [](const fd::Engine& e) { return last_loads(e.structures().plates.force, e.structures().plates.moment); },
           "Last force evaluation: force on each plate (Q, 3) and moment about its base (Q, 3).");
   cls.def("plate_load_window",
-          [](fd::Engine& e, bool reset) {
-            const fd::PlateLoadWindow w = e.plate_load_window(reset);
-            const py::ssize_t Q = static_cast<py::ssize_t>(w.max_force_N.size());
-            py::dict d;
-            d["mean_force_N"] = rows(w.mean_force_N, Q, 3);
-            d["max_force_N"] = rows(w.max_force_N, Q, 0);
-            d["peak_force_N"] = rows(w.peak_force_N, Q, 3);
-            d["impulse_Ns"] = rows(w.impulse_Ns, Q, 3);
-            d["magnitude_impulse_Ns"] = rows(w.magnitude_impulse_Ns, Q, 0);
-            d["max_moment_Nm"] = rows(w.max_moment_Nm, Q, 0);
-            d["duration_s"] = w.duration_s;
-            return d;
-          },
+          [](fd::Engine& e, bool reset) { return window_dict(e.plate_load_window(reset)); },
           py::arg("reset") = true,
           "Plate loads accumulated since the last reset: mean force, largest |force| and the force vector at that "
           "step, impulse (of the vector and of |force|), largest overturning moment, duration.");
   cls.def_property_readonly("n_piers", [](const fd::Engine& e) { return e.structures().piers.size(); });
   cls.def_property_readonly("n_triangles", [](const fd::Engine& e) { return e.structures().triangles.size(); });
   cls.def("pier_loads",
-          [](const fd::Engine& e) {
-            const auto& S = e.structures();
-            const py::ssize_t P = static_cast<py::ssize_t>(S.piers.size());
-            py::dict d;
-            d["force_N"] = rows(S.pier_force, P, 3);
-            d["moment_Nm"] = rows(S.pier_moment, P, 3);
-            return d;
-          },
+          [](const fd::Engine& e) { return last_loads(e.structures().pier_force, e.structures().pier_moment); },
           "Last force evaluation: force on each pier (P, 3) and moment about its base at the bed (P, 3).");
   cls.def("pier_load_window",
-          [](fd::Engine& e, bool reset) {
-            const fd::PierLoadWindow w = e.pier_load_window(reset);
-            const py::ssize_t P = static_cast<py::ssize_t>(w.max_force_N.size());
-            py::dict d;
-            d["mean_force_N"] = rows(w.mean_force_N, P, 3);
-            d["max_force_N"] = rows(w.max_force_N, P, 0);
-            d["impulse_Ns"] = rows(w.impulse_Ns, P, 3);
-            d["max_moment_Nm"] = rows(w.max_moment_Nm, P, 0);
-            d["duration_s"] = w.duration_s;
-            return d;
-          },
+          [](fd::Engine& e, bool reset) { return window_dict(e.pier_load_window(reset)); },
           py::arg("reset") = true,
           "Pier loads accumulated since the last reset: mean force, largest |force|, impulse, largest "
           "overturning moment, duration.");

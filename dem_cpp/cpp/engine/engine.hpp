@@ -93,10 +93,10 @@ class Engine {
   const StructureState& structures() const { return structures_; }
   // Pier loads (pier_loads.cpp): the last evaluation (P x 3 force on each pier, moment about its
   // base), the window since the last reset, and the full-rate series.
-  PierLoadWindow pier_load_window(bool reset);
+  LoadWindowReport pier_load_window(bool reset);
   void set_pier_series_interval(std::int64_t steps);
   std::vector<double> take_pier_series();
-  PlateLoadWindow plate_load_window(bool reset);
+  LoadWindowReport plate_load_window(bool reset);
 
   void run(std::int64_t nsteps);
   // Force evaluation without advancing the contact history (LAMMPS "setup"); run() does it

@@ -2,43 +2,130 @@
 // its floe contacts and the overturning moment about its base at the bed, sum of
 // (contact point - base) x force; per step, accumulated over a window (mean, largest |force|,
 // impulse, largest overturning moment), and as a full-rate series every chosen number of steps.
-// The impulse is the trapezoidal integral of the per-step forces, which is exactly the momentum
-// the kick-drift-kick integrator gives the floes (half kicks at both ends of every step).
+// The plates' loads likewise, about each plate's base point, with the same window (which also
+// keeps the force at the peak and the impulse of |force|) and no series.
 // Also the snapshot sections of the structures.
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "engine/engine.hpp"
 #include "snapshot/snapshot.hpp"
 
 namespace floejam::dem {
 
+void LoadWindow::resize(std::size_t n) {
+  impulse.resize(3 * n, 0.0);
+  max_force.resize(n, 0.0);
+  max_moment.resize(n, 0.0);
+  if (keeps_peak) {
+    peak_force.resize(3 * n, 0.0);
+    magnitude_impulse.resize(n, 0.0);
+  }
+}
+
+bool LoadWindow::sized_for(std::size_t n) const {
+  const std::size_t peak_n = keeps_peak ? n : 0;
+  return impulse.size() == 3 * n && max_force.size() == n && max_moment.size() == n &&
+         peak_force.size() == 3 * peak_n && magnitude_impulse.size() == peak_n;
+}
+
+void LoadWindow::add_step(double dt_s, const std::vector<double>& start, const std::vector<double>& end,
+                          const std::vector<double>& moment) {
+  for (std::size_t k = 0; k < count(); ++k) {
+    const double* f0 = &start[3 * k];
+    const double* f = &end[3 * k];
+    for (int d = 0; d < 3; ++d) impulse[3 * k + d] += 0.5 * dt_s * (f0[d] + f[d]);
+    const double fm = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+    if (keeps_peak) {
+      magnitude_impulse[k] += 0.5 * dt_s * (std::sqrt(f0[0] * f0[0] + f0[1] * f0[1] + f0[2] * f0[2]) + fm);
+      if (fm > max_force[k]) std::copy(f, f + 3, &peak_force[3 * k]);
+    }
+    max_force[k] = std::max(max_force[k], fm);
+    max_moment[k] = std::max(max_moment[k], std::hypot(moment[3 * k], moment[3 * k + 1]));
+  }
+  duration_s += dt_s;
+}
+
+LoadWindowReport LoadWindow::report(bool reset) {
+  LoadWindowReport w;
+  w.keeps_peak = keeps_peak;
+  w.duration_s = duration_s;
+  w.impulse_Ns = impulse;
+  w.max_force_N = max_force;
+  w.peak_force_N = peak_force;
+  w.magnitude_impulse_Ns = magnitude_impulse;
+  w.max_moment_Nm = max_moment;
+  w.mean_force_N.assign(impulse.size(), 0.0);
+  if (duration_s > 0.0)
+    for (std::size_t q = 0; q < impulse.size(); ++q) w.mean_force_N[q] = impulse[q] / duration_s;
+  if (reset) {
+    duration_s = 0.0;
+    for (std::vector<double>* v : {&impulse, &max_force, &max_moment, &peak_force, &magnitude_impulse})
+      std::fill(v->begin(), v->end(), 0.0);
+  }
+  return w;
+}
+
+namespace {
+
+// A window's snapshot sections, the tag `prefix` + field ("pimpulse", "pmaxf", ... for the
+// piers); the peak fields only for a window that keeps them.
+void write_window(SnapshotWriter& w, const std::string& prefix, const LoadWindow& L) {
+  auto put = [&](const char* field, const std::vector<double>& v) { w.put_array((prefix + field).c_str(), v.data(), v.size()); };
+  put("impulse", L.impulse);
+  if (L.keeps_peak) put("peakf", L.peak_force);
+  put("maxf", L.max_force);
+  put("maxm", L.max_moment);
+  if (L.keeps_peak) put("magimp", L.magnitude_impulse);
+  const double duration[1] = {L.duration_s};
+  w.put_array((prefix + "window").c_str(), duration, 1);
+}
+
+void read_window(SnapshotReader& r, const std::string& prefix, LoadWindow& L) {
+  auto get = [&](const char* field) { return r.get_array<double>((prefix + field).c_str()); };
+  L.impulse = get("impulse");
+  if (L.keeps_peak) L.peak_force = get("peakf");
+  L.max_force = get("maxf");
+  L.max_moment = get("maxm");
+  if (L.keeps_peak) L.magnitude_impulse = get("magimp");
+  L.duration_s = get("window").at(0);
+}
+
+// Into f and m (n x 3): the force on each of n structures and its moment about the structure's
+// base, summed over the floe contacts that structure_of(contact) gives an index (-1: another
+// kind of structure) in a fixed order: bodies in id order, each body's contacts in its own order.
+template <class StructureOf, class BaseOf>
+void sum_loads(const std::vector<std::vector<StructureContact>>& per_body, std::size_t n, StructureOf structure_of,
+               BaseOf base_of, std::vector<double>& f, std::vector<double>& m) {
+  f.assign(3 * n, 0.0);
+  m.assign(3 * n, 0.0);
+  for (const auto& hist : per_body)
+    for (const auto& c : hist) {
+      const std::int32_t k = structure_of(c);
+      if (k < 0) continue;
+      const V3 on_structure = -load3(c.force);
+      const V3 mo = cross(load3(c.at) - base_of(k), on_structure);
+      for (int d = 0; d < 3; ++d) {
+        f[3 * k + d] += (&on_structure.x)[d];
+        m[3 * k + d] += (&mo.x)[d];
+      }
+    }
+}
+
+}  // namespace
+
 void Engine::accumulate_pier_loads(bool update_history) {
   StructureState& S = structures_;
   const std::size_t P = S.piers.size();
   if (P == 0) return;
-  std::vector<double> f(3 * P, 0.0), m(3 * P, 0.0);
-  // fixed order: bodies in id order, each body's contacts in its own order
-  for (const auto& hist : S.per_body)
-    for (const auto& c : hist) {
-      if (c.kind != kPierStructure) continue;
-      const V3 on_pier = -load3(c.force);
-      const V3 arm = load3(c.at) - S.piers[c.index].base();
-      const V3 mo = cross(arm, on_pier);
-      for (int d = 0; d < 3; ++d) {
-        f[3 * c.index + d] += (&on_pier.x)[d];
-        m[3 * c.index + d] += (&mo.x)[d];
-      }
-    }
+  std::vector<double> f, m;
+  sum_loads(
+      S.per_body, P, [](const StructureContact& c) { return c.kind == kPierStructure ? c.index : -1; },
+      [&](std::int32_t k) { return S.piers[k].base(); }, f, m);
   if (update_history) {
-    for (std::size_t k = 0; k < P; ++k) {
-      for (int d = 0; d < 3; ++d) S.window_impulse[3 * k + d] += 0.5 * dt_ * (S.pier_force[3 * k + d] + f[3 * k + d]);
-      const double fm = std::sqrt(f[3 * k] * f[3 * k] + f[3 * k + 1] * f[3 * k + 1] + f[3 * k + 2] * f[3 * k + 2]);
-      S.window_max_force[k] = std::max(S.window_max_force[k], fm);
-      S.window_max_moment[k] = std::max(S.window_max_moment[k], std::hypot(m[3 * k], m[3 * k + 1]));
-    }
-    S.window_duration_s += dt_;
+    S.pier_window.add_step(dt_, S.pier_force, f, m);
     if (S.series_interval > 0 && (step_ + 1) % S.series_interval == 0) {
       S.series.push_back(time_s_ + dt_);
       for (std::size_t k = 0; k < P; ++k) {
@@ -56,81 +143,20 @@ void Engine::accumulate_plate_loads(bool update_history) {
   PlateLoads& L = S.plates;
   const std::size_t Q = L.count();
   if (Q == 0) return;
-  std::vector<double> f(3 * Q, 0.0), m(3 * Q, 0.0);
-  for (const auto& hist : S.per_body)
-    for (const auto& c : hist) {
-      if (c.kind != kTriangleStructure) continue;
-      const std::int32_t q = S.triangle_plate[c.index];
-      if (q < 0) continue;
-      const V3 on_plate = -load3(c.force);
-      const V3 mo = cross(load3(c.at) - load3(&L.base[3 * q]), on_plate);
-      for (int d = 0; d < 3; ++d) {
-        f[3 * q + d] += (&on_plate.x)[d];
-        m[3 * q + d] += (&mo.x)[d];
-      }
-    }
-  if (update_history) {
-    for (std::size_t k = 0; k < Q; ++k) {
-      for (int d = 0; d < 3; ++d) L.window_impulse[3 * k + d] += 0.5 * dt_ * (L.force[3 * k + d] + f[3 * k + d]);
-      const double fm = std::sqrt(f[3 * k] * f[3 * k] + f[3 * k + 1] * f[3 * k + 1] + f[3 * k + 2] * f[3 * k + 2]);
-      const double* g = &L.force[3 * k];
-      L.window_magnitude_impulse[k] += 0.5 * dt_ * (std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) + fm);
-      if (fm > L.window_max_force[k]) {
-        L.window_max_force[k] = fm;
-        for (int d = 0; d < 3; ++d) L.window_peak_force[3 * k + d] = f[3 * k + d];
-      }
-      L.window_max_moment[k] = std::max(L.window_max_moment[k], std::hypot(m[3 * k], m[3 * k + 1]));
-    }
-    L.window_duration_s += dt_;
-  }
+  std::vector<double> f, m;
+  // a triangle of the bed or the banks belongs to no plate (-1)
+  sum_loads(
+      S.per_body, Q,
+      [&](const StructureContact& c) { return c.kind == kTriangleStructure ? S.triangle_plate[c.index] : -1; },
+      [&](std::int32_t q) { return load3(&L.base[3 * q]); }, f, m);
+  if (update_history) L.window.add_step(dt_, L.force, f, m);
   L.force.swap(f);
   L.moment.swap(m);
 }
 
-PlateLoadWindow Engine::plate_load_window(bool reset) {
-  StructureState& S = structures_;
-  PlateLoads& L = S.plates;
-  const std::size_t Q = L.count();
-  PlateLoadWindow w;
-  w.duration_s = L.window_duration_s;
-  w.impulse_Ns = L.window_impulse;
-  w.max_force_N = L.window_max_force;
-  w.peak_force_N = L.window_peak_force;
-  w.magnitude_impulse_Ns = L.window_magnitude_impulse;
-  w.max_moment_Nm = L.window_max_moment;
-  w.mean_force_N.assign(3 * Q, 0.0);
-  if (w.duration_s > 0.0)
-    for (std::size_t q = 0; q < 3 * Q; ++q) w.mean_force_N[q] = w.impulse_Ns[q] / w.duration_s;
-  if (reset) {
-    L.window_duration_s = 0.0;
-    std::fill(L.window_impulse.begin(), L.window_impulse.end(), 0.0);
-    std::fill(L.window_peak_force.begin(), L.window_peak_force.end(), 0.0);
-    std::fill(L.window_max_force.begin(), L.window_max_force.end(), 0.0);
-    std::fill(L.window_max_moment.begin(), L.window_max_moment.end(), 0.0);
-    std::fill(L.window_magnitude_impulse.begin(), L.window_magnitude_impulse.end(), 0.0);
-  }
-  return w;
-}
+LoadWindowReport Engine::pier_load_window(bool reset) { return structures_.pier_window.report(reset); }
 
-PierLoadWindow Engine::pier_load_window(bool reset) {
-  StructureState& S = structures_;
-  const std::size_t P = S.piers.size();
-  PierLoadWindow w;
-  w.duration_s = S.window_duration_s;
-  w.impulse_Ns = S.window_impulse;
-  w.max_force_N = S.window_max_force;
-  w.max_moment_Nm = S.window_max_moment;
-  w.mean_force_N.assign(3 * P, 0.0);
-  if (w.duration_s > 0.0)
-    for (std::size_t q = 0; q < 3 * P; ++q) w.mean_force_N[q] = w.impulse_Ns[q] / w.duration_s;
-  if (reset) {
-    S.window_duration_s = 0.0;
-    std::fill(S.window_impulse.begin(), S.window_impulse.end(), 0.0);
-    std::fill(S.window_max_force.begin(), S.window_max_force.end(), 0.0);
-    std::fill(S.window_max_moment.begin(), S.window_max_moment.end(), 0.0);
-  }
-  return w;
-}
+LoadWindowReport Engine::plate_load_window(bool reset) { return structures_.plates.window.report(reset); }
 
 void Engine::set_pier_series_interval(std::int64_t steps) {
   if (steps < 0) throw std::invalid_argument("pier series interval = " + std::to_string(steps) + " must be >= 0 steps (0: off)");
@@ -174,11 +200,7 @@ void Engine::write_structures(SnapshotWriter& w) const {
   w.put_array("storque", S.torque.data(), S.torque.size());
   w.put_array("pforce", S.pier_force.data(), S.pier_force.size());
   w.put_array("pmoment", S.pier_moment.data(), S.pier_moment.size());
-  w.put_array("pimpulse", S.window_impulse.data(), S.window_impulse.size());
-  w.put_array("pmaxf", S.window_max_force.data(), S.window_max_force.size());
-  w.put_array("pmaxm", S.window_max_moment.data(), S.window_max_moment.size());
-  const double wd[1] = {S.window_duration_s};
-  w.put_array("pwindow", wd, 1);
+  write_window(w, "p", S.pier_window);
   const std::int64_t si[1] = {S.series_interval};
   w.put_array("pseriesn", si, 1);
   w.put_array("pseries", S.series.data(), S.series.size());
@@ -187,13 +209,7 @@ void Engine::write_structures(SnapshotWriter& w) const {
   w.put_array("qbase", L.base.data(), L.base.size());
   w.put_array("qforce", L.force.data(), L.force.size());
   w.put_array("qmoment", L.moment.data(), L.moment.size());
-  w.put_array("qimpulse", L.window_impulse.data(), L.window_impulse.size());
-  w.put_array("qpeakf", L.window_peak_force.data(), L.window_peak_force.size());
-  w.put_array("qmaxf", L.window_max_force.data(), L.window_max_force.size());
-  w.put_array("qmaxm", L.window_max_moment.data(), L.window_max_moment.size());
-  w.put_array("qmagimp", L.window_magnitude_impulse.data(), L.window_magnitude_impulse.size());
-  const double qd[1] = {L.window_duration_s};
-  w.put_array("qwindow", qd, 1);
+  write_window(w, "q", L.window);
 }
 
 void Engine::read_structures(SnapshotReader& r) {
@@ -239,31 +255,21 @@ void Engine::read_structures(SnapshotReader& r) {
   S.torque = r.get_array<double>("storque");
   S.pier_force = r.get_array<double>("pforce");
   S.pier_moment = r.get_array<double>("pmoment");
-  S.window_impulse = r.get_array<double>("pimpulse");
-  S.window_max_force = r.get_array<double>("pmaxf");
-  S.window_max_moment = r.get_array<double>("pmaxm");
-  S.window_duration_s = r.get_array<double>("pwindow").at(0);
+  read_window(r, "p", S.pier_window);
   S.series_interval = r.get_array<std::int64_t>("pseriesn").at(0);
   S.series = r.get_array<double>("pseries");
   const std::size_t P = S.piers.size();
-  if (S.pier_force.size() != 3 * P || S.window_max_force.size() != P)
+  if (S.pier_force.size() != 3 * P || S.pier_moment.size() != 3 * P || !S.pier_window.sized_for(P))
     throw std::invalid_argument("snapshot is malformed: pier loads");
   S.triangle_plate = r.get_array<std::int32_t>("tplate");
   PlateLoads& L = S.plates;
   L.base = r.get_array<double>("qbase");
   L.force = r.get_array<double>("qforce");
   L.moment = r.get_array<double>("qmoment");
-  L.window_impulse = r.get_array<double>("qimpulse");
-  L.window_peak_force = r.get_array<double>("qpeakf");
-  L.window_max_force = r.get_array<double>("qmaxf");
-  L.window_max_moment = r.get_array<double>("qmaxm");
-  L.window_magnitude_impulse = r.get_array<double>("qmagimp");
-  L.window_duration_s = r.get_array<double>("qwindow").at(0);
+  read_window(r, "q", L.window);
   const std::size_t Q = L.count();
   bool plates_ok = S.triangle_plate.size() == S.triangles.size() && L.base.size() == 3 * Q &&
-                   L.force.size() == 3 * Q && L.moment.size() == 3 * Q && L.window_impulse.size() == 3 * Q &&
-                   L.window_peak_force.size() == 3 * Q && L.window_max_force.size() == Q &&
-                   L.window_max_moment.size() == Q && L.window_magnitude_impulse.size() == Q;
+                   L.force.size() == 3 * Q && L.moment.size() == 3 * Q && L.window.sized_for(Q);
   for (std::int32_t q : S.triangle_plate) plates_ok = plates_ok && q >= -1 && q < static_cast<std::int32_t>(Q);
   if (!plates_ok) throw std::invalid_argument("snapshot is malformed: plates");
   S.grid.build(S.piers, S.triangles);

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "engine/load_window.hpp"
 #include "geometry/primitives.hpp"
 #include "structures/pier.hpp"
 #include "structures/triangle_mesh.hpp"
@@ -33,22 +34,15 @@ constexpr int kStructureContactDoubles = 19;  // serialised width
 // evaluation and the accumulation window, as for the piers, with the force vector at the step
 // its magnitude peaked kept in the engine (plates have no per-step series).
 struct PlateLoads {
-  std::vector<double> base;                                 // Q x 3: the moment's reference point
-  std::vector<double> force, moment;                        // Q x 3, last evaluation
-  std::vector<double> window_impulse, window_peak_force;   // Q x 3
-  std::vector<double> window_max_force, window_max_moment;  // Q
-  std::vector<double> window_magnitude_impulse;             // Q: time integral of |force|
-  double window_duration_s = 0.0;
+  std::vector<double> base;           // Q x 3: the moment's reference point
+  std::vector<double> force, moment;  // Q x 3, last evaluation
+  LoadWindow window{true};
   std::size_t count() const { return base.size() / 3; }
   void resize() {
     const std::size_t Q = count();
     force.resize(3 * Q, 0.0);
     moment.resize(3 * Q, 0.0);
-    window_impulse.resize(3 * Q, 0.0);
-    window_peak_force.resize(3 * Q, 0.0);
-    window_max_force.resize(Q, 0.0);
-    window_max_moment.resize(Q, 0.0);
-    window_magnitude_impulse.resize(Q, 0.0);
+    window.resize(Q);
   }
 };
 
@@ -62,10 +56,8 @@ struct StructureState {
   std::vector<double> force, torque;  // N x 3: each body's sum over its structure contacts
 
   // pier loads: last evaluation, and the accumulation window
-  std::vector<double> pier_force, pier_moment;           // P x 3
-  std::vector<double> window_impulse;                    // P x 3
-  std::vector<double> window_max_force, window_max_moment;  // P
-  double window_duration_s = 0.0;
+  std::vector<double> pier_force, pier_moment;  // P x 3
+  LoadWindow pier_window{false};
   std::int64_t series_interval = 0;  // steps between series rows (0: no series)
   std::vector<double> series;        // rows of 1 + 6 P: time, then force and moment per pier
 
@@ -73,28 +65,8 @@ struct StructureState {
     const std::size_t P = piers.size();
     pier_force.resize(3 * P, 0.0);
     pier_moment.resize(3 * P, 0.0);
-    window_impulse.resize(3 * P, 0.0);
-    window_max_force.resize(P, 0.0);
-    window_max_moment.resize(P, 0.0);
+    pier_window.resize(P);
   }
-};
-
-struct PlateLoadWindow {
-  std::vector<double> mean_force_N;     // Q x 3 (impulse / duration)
-  std::vector<double> max_force_N;      // Q: largest |force| at a step
-  std::vector<double> peak_force_N;     // Q x 3: the force at that step
-  std::vector<double> impulse_Ns;       // Q x 3 (trapezoidal, as the kicks)
-  std::vector<double> magnitude_impulse_Ns;  // Q: time integral of |force| (trapezoidal)
-  std::vector<double> max_moment_Nm;    // Q: largest overturning moment |(M_x, M_y)| at a step
-  double duration_s = 0.0;
-};
-
-struct PierLoadWindow {
-  std::vector<double> mean_force_N;     // P x 3 (impulse / duration)
-  std::vector<double> max_force_N;      // P: largest |force| at a step
-  std::vector<double> impulse_Ns;       // P x 3: time integral of the force (trapezoidal, as the kicks)
-  std::vector<double> max_moment_Nm;    // P: largest overturning moment |(M_x, M_y)| at a step
-  double duration_s = 0.0;
 };
 
 }  // namespace floejam::dem
