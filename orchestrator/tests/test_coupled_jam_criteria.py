@@ -90,3 +90,19 @@ def test_the_shipped_scenarios_are_valid(name):
     from floejam.orchestrator import scenario
 
     scenario.load(jams.SCENARIO_DIR / name)     # raises, naming every problem, if not
+
+
+def test_under_cover_froude_uses_the_depth_the_discharge_implies():
+    # Q = U B h: 30 m3/s at 0.5 m/s over 12 m is 5 m of water under the cover
+    assert jams.under_cover_froude(30.0, 0.5, 12.0) == pytest.approx(0.5 / math.sqrt(9.81 * 5.0),
+                                                                     rel=1e-15)
+    with pytest.raises(ValueError, match="must be positive"):
+        jams.under_cover_froude(30.0, 0.0, 12.0)
+
+
+def test_water_width_of_the_generated_channel():
+    scen = {"geometry": {"channel": {"bed_elevation_m": 20.0, "bed_slope": 1e-4, "length_m": 300.0,
+                                     "bed_width_m": 12.0, "bank_slope": 0.05}}}
+    # 100 m upstream of the downstream end the bed is 1 cm higher: 3.99 m of water at stage 24 m
+    assert jams._water_width_m(scen, 200.0, 24.0) == pytest.approx(12.0 + 2 * 0.05 * 3.99,
+                                                                   rel=1e-12)

@@ -41,6 +41,14 @@ ARCH_UPSTREAM_FRACTION = 0.10
 RUN_TIMEOUT_S = 900.0
 WATER_DENSITY_KG_M3 = 1000.0
 GRAVITY_M_S2 = 9.81
+# The boom's force balance describes a single-layer cover: floes arriving at its upstream end stop
+# edge to edge instead of being drawn under it while the Froude number of the flow there is below
+# about 0.08 (Kivisild 1959; Pariset & Hausser 1961, the juxtaposition limit; the literature puts
+# it between 0.08 and 0.1). The case takes the lower value and applies it to the flow under the
+# accumulation, which is faster than the flow reaching it.
+SINGLE_LAYER_FROUDE = 0.08
+# The balance's plateau is reached within 5% after three e-folding lengths B / (2 lambda k0).
+PLATEAU_EFOLDS = 3.0
 
 
 class CaseRunError(RuntimeError):
@@ -282,6 +290,17 @@ def janssen_boom_force_N(tau_pa: float, width_m: float, wall_friction: float, k0
     return tau_pa * width_m ** 2 / c * (1.0 - math.exp(-c * length_m / width_m))
 
 
+def under_cover_froude(discharge_m3s: float, under_ice_velocity_ms: float,
+                       width_m: float) -> float:
+    """Froude number U / sqrt(g h) of the flow under an ice cover, with the depth under it taken
+    as the flow area under the ice over the width, h = Q / (U B)."""
+    if under_ice_velocity_ms <= 0.0 or width_m <= 0.0:
+        raise ValueError(f"under-ice velocity {under_ice_velocity_ms!r} m/s and width "
+                         f"{width_m!r} m must be positive")
+    depth = discharge_m3s / (under_ice_velocity_ms * width_m)
+    return under_ice_velocity_ms / math.sqrt(GRAVITY_M_S2 * depth)
+
+
 def boom_force(figure_dir: Path | None = None, full: bool = False) -> dict[str, Any]:
     seeds = list(range(1, 4 if full else 2))
     base = load_scenario("jam_boom.toml")
@@ -297,13 +316,19 @@ def boom_force(figure_dir: Path | None = None, full: bool = False) -> dict[str, 
     return {
         "measured": first["plateau_force_N"], "reference": first["kennedy_force_N"],
         "error": worst, "tolerance": 0.25,
-        "passed": all(abs(e) <= 0.25 for e in errors) and all(r["levelled_off"] for r in runs),
+        "passed": (all(abs(e) <= 0.25 for e in errors) and all(r["levelled_off"] for r in runs)
+                   and all(r["long_enough"] and r["single_layer_regime"] for r in runs)),
         "reference_source": "force balance of an ice accumulation held by a boom, per unit width "
                             "tau B / (2 lambda k0) (issue 9 after Kennedy; the Janssen (1895) "
                             "slice balance as Pariset, Hausser & Gagnon (1966) apply it to ice "
                             "covers); lambda the floe-bank friction coefficient, k0 Rankine's "
                             "active coefficient for phi = atan(floe-floe friction)",
-        "details": {"runs": runs},
+        "details": {"runs": runs,
+                    "conditions": "the plateau within 25%, levelled off (at most 5% change over "
+                                  "the last 30 s), the accumulation at least "
+                                  f"{PLATEAU_EFOLDS:g} B / (2 lambda k0) long, and the Froude "
+                                  "number under it at most "
+                                  f"{SINGLE_LAYER_FROUDE:g} in every section (a single layer)"},
         **({"figure": first["figure"]} if first.get("figure") else {}),
     }
 
@@ -339,6 +364,11 @@ def _boom_measure(folder: Path, scen: Mapping, seed: int, figure_dir: Path | Non
     tau_drag = drag / width
     tau_slope = WATER_DENSITY_KG_M3 * GRAVITY_M_S2 * solid * slope / width
     tau = tau_drag + tau_slope
+    froude = [under_cover_froude(r["discharge_m3s"], r["under_ice_velocity_ms"],
+                                 _water_width_m(scen, r["station_m"], r["stage_m"])) for r in acc]
+    # the ice's mean thickness in each section (solid volume per length over the covered width):
+    # a single layer of floes of thickness t shows about c t; a toe piled at the boom shows more
+    thickness = [r["solid_ice_volume_per_length_m3pm"] / r["covered_width_m"] for r in acc]
     stations = sorted(r["station_m"] for r in acc)
     spacing = float(scen["geometry"]["channel"]["section_spacing_m"])
     length = boom_station - (stations[0] - 0.5 * spacing)
@@ -347,6 +377,8 @@ def _boom_measure(folder: Path, scen: Mapping, seed: int, figure_dir: Path | Non
     k0 = rankine_active_coefficient(math.atan(mu_floe))
     plateau_ref = janssen_boom_force_N(tau, width, lam, k0)
     at_length = janssen_boom_force_N(tau, width, lam, k0, length)
+    efold = width / (2.0 * lam * k0)
+    bed_width = float(scen["geometry"]["channel"]["bed_width_m"])
     tail = t >= t[-1] - 20.0
     plateau = float(np.mean(fx[tail]))
     before = (t >= t[-1] - 50.0) & (t < t[-1] - 30.0)
@@ -357,10 +389,26 @@ def _boom_measure(folder: Path, scen: Mapping, seed: int, figure_dir: Path | Non
            "width_B_m": width, "tau_pa": tau, "tau_drag_pa": tau_drag, "tau_slope_pa": tau_slope,
            "lambda": lam, "k0": k0, "friction_floe": mu_floe,
            "change_over_last_30_s": change, "levelled_off": abs(change) <= 0.05,
+           "efolding_length_m": efold, "length_in_efolding_lengths": length / efold,
+           "long_enough": length >= PLATEAU_EFOLDS * efold,
+           "under_cover_froude_max": max(froude), "under_cover_froude_mean": float(np.mean(froude)),
+           "single_layer_regime": max(froude) <= SINGLE_LAYER_FROUDE,
+           "mean_ice_thickness_m": {"min": min(thickness), "max": max(thickness)},
+           "channel_bed_width_m": bed_width,
            "t_end_s": float(t[-1])}
     if figure_dir is not None:
         out["figure"] = _boom_figure(figure_dir, seed, t, fx, plateau_ref)
     return out
+
+
+def _water_width_m(scen: Mapping, station_m: float, stage_m: float) -> float:
+    """Top width of the generated channel's main section at a station for a stage inside its
+    banks: the bed width plus the two side slopes over the depth (the bed rises upstream from its
+    downstream elevation at the bed slope)."""
+    ch = scen["geometry"]["channel"]
+    bed = float(ch["bed_elevation_m"]) + float(ch.get("bed_slope", 0.0002)) \
+        * (float(ch["length_m"]) - station_m)
+    return float(ch["bed_width_m"]) + 2.0 * float(ch.get("bank_slope", 2.0)) * (stage_m - bed)
 
 
 def _boom_figure(figure_dir: Path, seed: int, t, fx, ref) -> str | None:
