@@ -17,11 +17,13 @@ HAVE_NODES = {"dem", "hydraulics"} <= set(installed_nodes())
 # Cases whose physics does not meet its bar today (docs/verification_coupled_jams.md, "Results"):
 # they run and must keep failing until the model changes, when this list is updated.
 KNOWN_FAILING: dict[str, str] = {
-    "coupled.arching_threshold": "measured 15 Dec 2026: floe size / gap 0.5 with friction 0.5 "
-                                 "arched in 2 of 5 seeds, not most (the other two bars hold)",
-    "coupled.boom_force": "measured 15 Dec 2026: 270 kN on the boom against 85 kN from "
-                          "tau B^2 / (2 lambda k0); the drag is concentrated at a thickened toe "
-                          "next to the boom, not uniform as the balance assumes",
+    "coupled.arching_threshold": "measured 15 Dec 2026 (again with the figures off): floe size "
+                                 "/ gap 0.5 with friction 0.5 arched in 2 of 5 seeds, not most "
+                                 "(the other two bars hold)",
+    "coupled.boom_force": "measured 15 Dec 2026 at 14 m3/s: 7.8 kN on the boom against 7.0 kN "
+                          "from tau B^2 / (2 lambda k0), but the stopped accumulation is 1.7 "
+                          "e-folding lengths long (3 needed), the force changed 21% over the "
+                          "last 30 s and the Froude number under the ice is 0.11 (0.08 allowed)",
 }
 
 
