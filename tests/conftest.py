@@ -25,6 +25,20 @@ from floejam.orchestrator.cli import installed_nodes
 from floejam.orchestrator.launch import TEST_DEM_ENV
 from floejam.orchestrator.scenario import tomlwrite
 
+
+
+@pytest.fixture(autouse=True)
+def _ctrl_c_reaches_the_children():
+    """A shell without job control starts a background command with Ctrl-C (SIGINT) ignored,
+    and an ignored signal stays ignored through exec: the floejam commands these tests start
+    would then never see the Ctrl-C the interrupt tests send. Catching it in this process (a
+    caught signal is reset to the default in a child at exec) gives every child the disposition
+    an interactive terminal gives, however the test run was started and whatever an earlier
+    test left."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+
 REPO = Path(__file__).resolve().parents[1]
 FAKE_DEM_CMD = f"{sys.executable} -m floejam.orchestrator.testing dem"
 DEM_NODES = ["fake"] + (["real"] if "dem" in installed_nodes() else [])
