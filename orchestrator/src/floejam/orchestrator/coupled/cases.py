@@ -242,17 +242,17 @@ def _draft_history(res: harness.CoupledResult, rho_w: float) -> list[dict]:
                 eq[fid] = level_floe_equilibrium_draft_m(float(f.masses_kg[i]), float(core[i]),
                                                          float(f.dilations_m[i]), rho_w)
         stage = np.interp(p.extra["station_m"], p.flow.stations_m, f.stage_used_m)
-        draft = stage - (f.positions_m[:, 2] - f.dilations_m)
+        flow_stage = np.interp(p.extra["station_m"], p.flow.stations_m, p.flow.stage_m)
+        error = stage - (f.positions_m[:, 2] - f.dilations_m) \
+            - np.array([eq[i] for i in f.ids.tolist()])
         out.append({"t_s": p.t_s, "state": p.state, "ids": f.ids.copy(),
                     "diameter_m": 2.0 * f.radii_m, "stage_m": stage,
                     "mass_kg": f.masses_kg.copy(), "core_m": core, "dilation_m": f.dilations_m,
-                    "error_m": draft - np.array([eq[i] for i in f.ids.tolist()]),
+                    "error_m": error,
                     "vz_ms": f.velocities_ms[:, 2].copy(), "tilt_rad": p.extra["tilt_rad"],
                     "contacts": p.extra["contacts"],
-                    "error_vs_flow_stage_m": draft - np.array([eq[i] for i in f.ids.tolist()])
-                    + np.interp(p.extra["station_m"], p.flow.stations_m, p.flow.stage_m) - stage,
-                    "flow_stage_m": np.interp(p.extra["station_m"], p.flow.stations_m,
-                                              p.flow.stage_m)})
+                    "error_vs_flow_stage_m": error + flow_stage - stage,
+                    "flow_stage_m": flow_stage})
     return out
 
 
