@@ -109,12 +109,21 @@ inline bool hooke_history_pair(const HookeHistoryParams& p, V3 del, double radi,
   return true;
 }
 
+// The angular velocity of body i as the batch holds it.
+struct SpinFromBatch {
+  const double* omega;
+  V3 operator()(std::int32_t i) const { return load3(omega + 3 * i); }
+};
+
 // One listed pair k of a batch: the pair kernel around hooke_history_pair, writing the pair's
 // slot, touching flag and history. compute_pairs runs it over every pair; the engine's lean step
 // (engine/body_pass_lean.cpp) runs it inside its own parallel region. `mass`, when given, holds
 // 1 / inv_mass of every body computed beforehand (the same values, fewer divisions per pair).
+// `spin(i)` gives the angular velocity of body i (the lean step derives it from the angular
+// momentum instead of storing it every step).
+template <class Spin>
 inline void hooke_history_list_pair(const HookeHistoryParams& p, const PairBatch& bt, bool periodic,
-                                    std::int64_t k, const double* mass = nullptr) {
+                                    std::int64_t k, const double* mass, const Spin& spin) {
   const int i = bt.a[k], j = bt.b[k];
   V3 del = load3(bt.pos + 3 * i) - load3(bt.pos + 3 * j);
   if (periodic) del = bt.box.minimum_image(del);
@@ -145,9 +154,8 @@ inline void hooke_history_list_pair(const HookeHistoryParams& p, const PairBatch
     meff = mi * mj / (mi + mj);
   }
   HookeHistoryResult res;
-  hooke_history_pair(p, del, radi, radj, load3(bt.vel + 3 * i), load3(bt.vel + 3 * j),
-                     load3(bt.omega + 3 * i), load3(bt.omega + 3 * j), meff, bt.dt,
-                     bt.update_history, shear, &res);
+  hooke_history_pair(p, del, radi, radj, load3(bt.vel + 3 * i), load3(bt.vel + 3 * j), spin(i), spin(j), meff,
+                     bt.dt, bt.update_history, shear, &res);
   bt.touching[k] = 1;
   double* s = bt.slot + kSlotWidth * k;
   s[0] = res.force_i.x;
@@ -159,6 +167,11 @@ inline void hooke_history_list_pair(const HookeHistoryParams& p, const PairBatch
   s[6] = -radj * res.tor.x;
   s[7] = -radj * res.tor.y;
   s[8] = -radj * res.tor.z;
+}
+
+inline void hooke_history_list_pair(const HookeHistoryParams& p, const PairBatch& bt, bool periodic,
+                                    std::int64_t k, const double* mass = nullptr) {
+  hooke_history_list_pair(p, bt, periodic, k, mass, SpinFromBatch{bt.omega});
 }
 
 class HookeHistoryLammps final : public ContactLaw {

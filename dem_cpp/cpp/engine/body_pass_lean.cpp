@@ -11,6 +11,7 @@
 // neither its contacts nor its motion, so positions, velocities and angular momenta stay
 // bitwise the same and only the reported orientations stand still.
 #include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "contact/hooke_history_lammps.hpp"
@@ -50,9 +51,16 @@ struct LeanArrays {
   const std::int64_t* ppair;
   double *pos, *vel, *angm, *omg, *frc, *trq, *quat;
   const double *mass, *inv_mass, *inv_inertia, *xb;
+  // the inverse inertia of body i is ii[ii_stride * i]: the engine's N x 3 array, or (inside a
+  // run of lean steps) a compact copy of its first column, a third of the memory traffic
+  const double* ii = nullptr;
+  std::int64_t ii_stride = 3;
   const std::uint8_t* fixed;
   double *ve_out, *oe_out;
   V3 g;
+  // gravity exactly zero: a moving body's gravity term is then + 0.0 (m g is +0 for a positive
+  // finite mass), added without reading the mass
+  bool g_zero = false;
   double dt, dtf;
   // when set: 1 for a body with a touching pair in this step's pair loop (else 0), which lets
   // the gather skip the bodies in no contact (their sums are the zero they start from); the
@@ -62,7 +70,9 @@ struct LeanArrays {
 
 // One body: gather, kicks, drift; returns its squared displacement since the last neighbour
 // build when it drifted (else 0). With store_ft false the gathered totals are used but not
-// stored (a step inside a run whose totals nothing reads before the next gather).
+// stored, nor is the angular velocity (a step inside a run of lean steps: nothing reads them
+// before the next gather; the pair loop there takes a sphere's angular velocity from its angular
+// momentum, the same product ii * L).
 template <bool kPlanar, bool kSync, bool kTrackQ>
 inline double lean_body(const LeanArrays& a, std::int64_t i, bool gather, int nkick, bool kick_drift,
                         bool store_ft = true) {
@@ -89,7 +99,7 @@ inline double lean_body(const LeanArrays& a, std::int64_t i, bool gather, int nk
           T.x += s[6]; T.y += s[7]; T.z += s[8];
         }
       }
-      if (!a.fixed[i]) F = F + a.mass[i] * a.g;
+      if (!a.fixed[i]) F = a.g_zero ? F + V3{0.0, 0.0, 0.0} : F + a.mass[i] * a.g;
       if (kPlanar) {
         F.z = 0.0;
         T.x = T.y = 0.0;
@@ -117,7 +127,7 @@ inline double lean_body(const LeanArrays& a, std::int64_t i, bool gather, int nk
         L[0] = L[1] = 0.0;
       }
     }
-    const double ii = a.inv_inertia[3 * i];
+    const double ii = a.ii[a.ii_stride * i];
     double* w = a.omg + 3 * i;
     if (kick_drift) {
       double* x = a.pos + 3 * i;
@@ -143,11 +153,15 @@ inline double lean_body(const LeanArrays& a, std::int64_t i, bool gather, int nk
         double* oe = a.oe_out + 3 * i;
         oe[0] = ii * Le[0]; oe[1] = ii * Le[1]; oe[2] = ii * Le[2];
       }
-      w[0] = ii * L[0]; w[1] = ii * L[1]; w[2] = ii * L[2];
+      if (store_ft) {
+        w[0] = ii * L[0]; w[1] = ii * L[1]; w[2] = ii * L[2];
+      }
       const double dx = x[0] - a.xb[3 * i], dy = x[1] - a.xb[3 * i + 1], dz = x[2] - a.xb[3 * i + 2];
       return dx * dx + dy * dy + dz * dz;
     }
-    w[0] = ii * L[0]; w[1] = ii * L[1]; w[2] = ii * L[2];
+    if (store_ft) {
+      w[0] = ii * L[0]; w[1] = ii * L[1]; w[2] = ii * L[2];
+    }
     return 0.0;
   }
 }
@@ -198,11 +212,15 @@ void Engine::lean_arrays(void* out, bool kick_drift) {
   a.mass = bodies_.mass.data();
   a.inv_mass = bodies_.inv_mass.data();
   a.inv_inertia = bodies_.inv_inertia.data();
+  a.ii = a.inv_inertia;
+  a.ii_stride = 3;
   a.xb = pos_at_build_.data();
   a.fixed = bodies_.fixed.data();
   a.ve_out = vel_eval_.data();
   a.oe_out = omega_eval_.data();
   a.g = load3(cfg_.gravity);
+  a.g_zero = a.g.x == 0.0 && a.g.y == 0.0 && a.g.z == 0.0 && !std::signbit(a.g.x) && !std::signbit(a.g.y) &&
+             !std::signbit(a.g.z);
   a.dt = dt_;
   a.dtf = 0.5 * dt_;
 }
@@ -228,6 +246,26 @@ namespace {
 // largest displacement after the last drift, *drifted whether the region drifted at all.
 // The totals F, T are stored only at the run's last step: within the run they are used where
 // they are gathered and nothing else reads them before the next gather.
+// A sphere's angular velocity from its angular momentum, as lean_body computes it.
+struct SpinFromAngMom {
+  const double *L, *ii;
+  std::int64_t ii_stride;
+  const std::uint8_t* fixed;
+  const double* omega;
+  V3 operator()(std::int32_t i) const {
+    if (fixed[i]) return load3(omega + 3 * i);
+    const double s = ii[ii_stride * i];
+    return {s * L[3 * i], s * L[3 * i + 1], s * L[3 * i + 2]};
+  }
+};
+
+// Both loops hand out chunks dynamically: every pair and every body is computed the same way
+// whichever thread takes it (pairs into their own slots, bodies from those slots in a fixed
+// order, the maximum displacement by max), so the results do not depend on the schedule, and a
+// thread that is delayed (a shared machine) leaves its chunks to the others instead of holding
+// everyone at the barrier. Chunks of a few thousand pairs or bodies keep the hand-out cost small.
+constexpr std::int64_t kLeanPairChunk = 2048, kLeanBodyChunk = 1024;
+
 template <bool kPlanar, bool kSync, bool kTrackQ>
 __attribute__((flatten)) std::int64_t lean_steps_region(const LeanArrays& a, std::int64_t n, const HookeHistoryParams& p, const PairBatch& bt,
                                const double* mass, std::int64_t todo, double limit, double* maxd_out,
@@ -248,12 +286,17 @@ __attribute__((flatten)) std::int64_t lean_steps_region(const LeanArrays& a, std
     const int tid = 0, nth = 1;
 #endif
     const LeanArrays la = a;  // a private copy: its pointers stay in registers
+    // the pair loop's angular velocities: with the LAMMPS order those the body loop would have
+    // stored (ii * L of a moving sphere; a fixed body's stays as it was set); the splitting
+    // integrator's evaluation estimates are stored every step
+    const SpinFromAngMom spin{la.angm, la.ii, la.ii_stride, la.fixed, bt.omega};
     std::int64_t done = 0;
     double md = 0.0;
     while (true) {
-#pragma omp for schedule(static)
+#pragma omp for schedule(dynamic, kLeanPairChunk)
       for (std::int64_t k = 0; k < bt.n_pairs; ++k) {
-        hooke_history_list_pair(p, bt, periodic, k, mass);
+        if (kSync) hooke_history_list_pair(p, bt, periodic, k, mass);
+        else hooke_history_list_pair(p, bt, periodic, k, mass, spin);
         if (la.in_contact != nullptr && bt.touching[k]) {
           // both bodies of a pair may be flagged by several threads at once: relaxed atomic stores
           __atomic_store_n(la.in_contact + bt.a[k], std::uint8_t{1}, __ATOMIC_RELAXED);
@@ -262,7 +305,7 @@ __attribute__((flatten)) std::int64_t lean_steps_region(const LeanArrays& a, std
       }
       const bool last = done + 1 == todo;
       double m = 0.0;
-#pragma omp for schedule(static) nowait
+#pragma omp for schedule(dynamic, kLeanBodyChunk) nowait
       for (std::int64_t i = 0; i < n; ++i)
         m = std::max(m, lean_body<kPlanar, kSync, kTrackQ>(la, i, true, last ? 1 : 2, !last, last));
       tmax[tid] = m;
@@ -548,8 +591,11 @@ void Engine::lean_steps(std::int64_t nsteps) {
   const double limit = 0.25 * cfg_.skin_m * cfg_.skin_m;
   // 1 / inv_mass, as the pair kernel would compute it for every touching pair (infinite for a
   // fixed body, as there)
-  std::vector<double> mass(static_cast<std::size_t>(n));
-  for (std::int64_t i = 0; i < n; ++i) mass[i] = 1.0 / bodies_.inv_mass[i];
+  std::vector<double> mass(static_cast<std::size_t>(n)), inv_i(static_cast<std::size_t>(n));
+  for (std::int64_t i = 0; i < n; ++i) {
+    mass[i] = 1.0 / bodies_.inv_mass[i];
+    inv_i[i] = bodies_.inv_inertia[3 * i];
+  }
   std::int64_t s = 0;
   bool need_full = true;  // the full list (and the partners' history copies) of the current pairs
   std::vector<std::uint8_t> contact_flag;  // per body, for the pair loop and body loop steps
@@ -624,6 +670,8 @@ void Engine::lean_steps(std::int64_t nsteps) {
     } else {
       contact_flag.assign(static_cast<std::size_t>(n), 0);
       a.in_contact = contact_flag.data();
+      a.ii = inv_i.data();
+      a.ii_stride = 1;
 #define FLOEJAM_LEAN_REGION(P, S, Q) \
   { done = lean_steps_region<P, S, Q>(a, n, p, bt, mass.data(), nsteps - s, limit, &md, &drifted); }
       FLOEJAM_LEAN_DISPATCH(FLOEJAM_LEAN_REGION);
