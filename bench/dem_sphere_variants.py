@@ -7,8 +7,9 @@ process: 300 untimed steps, then STEPS timed steps; the repeats go round the var
 Reports per variant the process CPU time (every thread) and wall time per particle-step, the
 translational kinetic energy at the end (the variants must agree bitwise) and the load average.
 
-Variants: `lean` (the default path), `fused` (fused_sphere_steps on), `noprune`
-(grid_cell_pruning off), `general` (lean_body_pass off: the general body pass).
+Variants: `lean` (the default path), `fused` (fused_sphere_steps on), `sweep`
+(sweep_sphere_steps on), `noprune` (grid_cell_pruning off), `general` (lean_body_pass off: the
+general body pass).
 
     python bench/dem_sphere_variants.py --case poly2d --threads 1 --steps 2000 --reps 2 --variants lean noprune
 """
@@ -27,7 +28,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import peer_lammps as pl  # noqa: E402  (the scenes, law and step of the side-by-side benchmark)
 
-VARIANTS = ("lean", "fused", "noprune", "general")
+VARIANTS = ("lean", "fused", "sweep", "noprune", "general")
 
 
 def worker(case: str, data: str, threads: int, steps: int, variant: str) -> None:
@@ -38,6 +39,7 @@ def worker(case: str, data: str, threads: int, steps: int, variant: str) -> None
                                       integrator="lammps_verlet", skin_m=0.3)
     eng.track_orientation = False
     eng.fused_sphere_steps = variant == "fused"
+    eng.sweep_sphere_steps = variant == "sweep"
     eng.lean_body_pass = variant != "general"
     eng.grid_cell_pruning = variant != "noprune"
     eng.run(300)

@@ -42,12 +42,13 @@ def test_lean_pass_is_bitwise_the_general_pass(integrator, planar):
     # the sign bit of a NaN is not something compiled code keeps.
     kw = dict(gravity=(0.0, 0.0, -9.81) if not planar else (0.0, 0.0, 0.0), fixed_every=0 if planar else 7)
     runs = []
-    # the lean path with its fused steps, the lean path with a pair loop and a body loop, the
-    # general pass
-    for lean, fused in ((True, True), (True, False), (False, False)):
+    # the lean path with its fused steps, with its sweep steps, with a pair loop and a body loop,
+    # the general pass
+    for lean, fused, sweep in ((True, True, False), (True, False, True), (True, False, False), (False, False, False)):
         eng = raft(integrator, planar, **kw)
         eng.lean_body_pass = lean
         eng.fused_sphere_steps = fused
+        eng.sweep_sphere_steps = sweep
         eng.run(150)
         eng.run(1)   # a run of one step takes the other branch of the fused pass
         eng.setup_forces()
@@ -57,8 +58,8 @@ def test_lean_pass_is_bitwise_the_general_pass(integrator, planar):
         assert eng.contacts()["id_a"].size > 50  # the raft really is in contact
         assert eng.neighbour_stats()["builds"] >= 3  # and the runs cross neighbour rebuilds
         runs.append(eng.snapshot())
-    assert runs[0] == runs[2]
-    assert runs[1] == runs[2]
+    for r in runs[:-1]:
+        assert r == runs[-1]
 
 
 def test_lean_pass_is_bitwise_the_general_pass_with_mixed_sizes_and_threads():
@@ -66,12 +67,35 @@ def test_lean_pass_is_bitwise_the_general_pass_with_mixed_sizes_and_threads():
         return rng.choice([0.7, 1.0, 1.4], size=n)
 
     snaps = []
-    for lean, fused, threads in ((True, True, 2), (True, True, 1), (True, False, 2), (False, False, 1)):
+    for lean, fused, sweep, threads in ((True, True, False, 2), (True, True, False, 1), (True, False, True, 2),
+                                        (True, False, True, 1), (True, False, False, 2), (False, False, False, 1)):
         eng = raft("lammps_verlet", True, radii=radii, threads=threads)
         eng.lean_body_pass = lean
         eng.fused_sphere_steps = fused
+        eng.sweep_sphere_steps = sweep
         eng.run(300)
         assert eng.neighbour_stats()["builds"] >= 3
+        snaps.append(eng.snapshot())
+    for s in snaps[:-1]:
+        assert s == snaps[-1]
+
+
+@pytest.mark.parametrize("integrator", ["splitting", "lammps_verlet"])
+@pytest.mark.parametrize("planar", [True, False])
+def test_sweep_steps_across_chunks_are_bitwise_the_general_pass(integrator, planar):
+    # 1,600 bodies: more than one chunk of the sweep (1,024 owners), so bodies with pairs owned in
+    # another chunk move after the sweep; two threads take the chunks in any order
+    kw = dict(gravity=(0.0, 0.0, -9.81) if not planar else (0.0, 0.0, 0.0), fixed_every=0 if planar else 7)
+    snaps = []
+    for lean, sweep, threads in ((True, True, 2), (True, True, 1), (False, False, 1)):
+        eng = raft(integrator, planar, n_side=40, threads=threads, **kw)
+        eng.lean_body_pass = lean
+        eng.sweep_sphere_steps = sweep
+        eng.run(60)
+        eng.run(1)
+        eng.run(39)
+        assert eng.contacts()["id_a"].size > 500
+        assert eng.neighbour_stats()["builds"] >= 2
         snaps.append(eng.snapshot())
     for s in snaps[:-1]:
         assert s == snaps[-1]
@@ -119,6 +143,9 @@ def test_orientation_switch_survives_a_restore():
     eng.fused_sphere_steps = False
     eng.restore(blob)
     assert eng.fused_sphere_steps is False
+    eng.sweep_sphere_steps = True
+    eng.restore(blob)
+    assert eng.sweep_sphere_steps is True
 
 
 def test_lean_pass_applies_only_to_spheres_without_walls():

@@ -371,6 +371,10 @@ PYBIND11_MODULE(_core, m) {
       .def_property("lean_body_pass", &fd::Engine::lean_body_pass_enabled, &fd::Engine::set_lean_body_pass,
                     "Use the lean body pass where it applies (every body a sphere, no walls; default True). "
                     "Bitwise the results of the general pass. A run option, not part of a snapshot.")
+      .def_property("sweep_sphere_steps", &fd::Engine::sweep_sphere_steps, &fd::Engine::set_sweep_sphere_steps,
+                    "Within the lean path, move each body inside the pair loop as soon as the last of its pairs "
+                    "is computed (default False: not measured faster); bodies with pairs owned in other chunks of the loop move after it. "
+                    "Bitwise the results without it. A run option, not part of a snapshot.")
       .def_property("fused_sphere_steps", &fd::Engine::fused_sphere_steps, &fd::Engine::set_fused_sphere_steps,
                     "Within the lean path, run each step as one loop over the bodies, every pair computed "
                     "from both of its bodies (default False: measured slower than the pair loop and body loop). Bitwise the results without it. A run option, "

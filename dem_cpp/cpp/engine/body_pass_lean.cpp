@@ -265,6 +265,14 @@ struct SpinFromAngMom {
 // thread that is delayed (a shared machine) leaves its chunks to the others instead of holding
 // everyone at the barrier. Chunks of a few thousand pairs or bodies keep the hand-out cost small.
 constexpr std::int64_t kLeanPairChunk = 2048, kLeanBodyChunk = 1024;
+// Owners per chunk of the sweep step: larger chunks leave fewer bodies with a pair in another
+// chunk (on a raft stored row by row, about a row's worth per chunk), smaller ones share the
+// work more evenly between threads.
+constexpr std::int64_t kSweepChunk = 1024;
+// Owners per block inside a chunk: a block's bodies (about 200 B each) stay in the first-level
+// cache between its pair loop and its body loop.
+constexpr std::int64_t kSweepBlock = 64;
+static_assert(kSweepChunk % kSweepBlock == 0, "a chunk is a whole number of blocks");
 
 template <bool kPlanar, bool kSync, bool kTrackQ>
 __attribute__((flatten)) std::int64_t lean_steps_region(const LeanArrays& a, std::int64_t n, const HookeHistoryParams& p, const PairBatch& bt,
@@ -327,6 +335,85 @@ __attribute__((flatten)) std::int64_t lean_steps_region(const LeanArrays& a, std
   return done_out;
 }
 
+
+// The sweep step: the pair loop goes over the owners in chunks of kSweepChunk bodies, and a body
+// all of whose pairs are owned inside its own chunk moves (gather, kicks, drift) right after the
+// last of them, at the owner position sweep lists give, while its data and its pairs' slots are
+// still in cache. Every pair reads the state at the start of the step: a body moves only after
+// every pair that reads it, and no other chunk reads it. The other bodies (those with a pair owned
+// in another chunk) move after the sweep, as in lean_steps_region. Each body's operations are
+// those of lean_body, and the chunks are handed out dynamically, so the results are bitwise
+// those of lean_steps_region for any schedule.
+template <bool kPlanar, bool kSync, bool kTrackQ>
+__attribute__((flatten)) std::int64_t lean_sweep_region(const LeanArrays& a, std::int64_t n, const HookeHistoryParams& p,
+                                                        const PairBatch& bt, const double* mass, const std::int64_t* rstart,
+                                                        const std::int32_t* rbody, const std::int32_t* deferred,
+                                                        std::int64_t n_deferred, std::int64_t todo, double limit,
+                                                        double* maxd_out, bool* drifted) {
+  const bool periodic = bt.box.any();
+  const std::int64_t nchunk = (n + kSweepChunk - 1) / kSweepChunk;
+#ifdef _OPENMP
+  std::vector<double> tmax(static_cast<std::size_t>(omp_get_max_threads()), 0.0);
+#else
+  std::vector<double> tmax(1, 0.0);
+#endif
+  std::int64_t done_out = 0;
+  double md_out = 0.0;
+#pragma omp parallel
+  {
+#ifdef _OPENMP
+    const int tid = omp_get_thread_num(), nth = omp_get_num_threads();
+#else
+    const int tid = 0, nth = 1;
+#endif
+    const LeanArrays la = a;  // a private copy: its pointers stay in registers
+    const SpinFromAngMom spin{la.angm, la.ii, la.ii_stride, la.fixed, bt.omega};
+    std::int64_t done = 0;
+    double md = 0.0;
+    while (true) {
+      const bool last = done + 1 == todo;
+      const int nk = last ? 1 : 2;
+      double m = 0.0;
+#pragma omp for schedule(dynamic, 1)
+      for (std::int64_t c = 0; c < nchunk; ++c) {
+        // block by block: the pairs of its owners, then the bodies whose last pair that was (two
+        // flat loops, not a short loop per owner)
+        const std::int64_t b1 = std::min((n + kSweepBlock - 1) / kSweepBlock, (c + 1) * (kSweepChunk / kSweepBlock));
+        for (std::int64_t blk = c * (kSweepChunk / kSweepBlock); blk < b1; ++blk) {
+          const std::int64_t k1 = la.ostart[std::min(n, (blk + 1) * kSweepBlock)];
+          for (std::int64_t k = la.ostart[blk * kSweepBlock]; k < k1; ++k) {
+            if (kSync) hooke_history_list_pair(p, bt, periodic, k, mass);
+            else hooke_history_list_pair(p, bt, periodic, k, mass, spin);
+            if (bt.touching[k]) {
+              // a pair owned in another chunk flags a body another thread may flag at once
+              __atomic_store_n(la.in_contact + bt.a[k], std::uint8_t{1}, __ATOMIC_RELAXED);
+              __atomic_store_n(la.in_contact + bt.b[k], std::uint8_t{1}, __ATOMIC_RELAXED);
+            }
+          }
+          for (std::int64_t r = rstart[blk]; r < rstart[blk + 1]; ++r)
+            m = std::max(m, lean_body<kPlanar, kSync, kTrackQ>(la, rbody[r], true, nk, !last, last));
+        }
+      }
+#pragma omp for schedule(dynamic, kLeanBodyChunk) nowait
+      for (std::int64_t q = 0; q < n_deferred; ++q)
+        m = std::max(m, lean_body<kPlanar, kSync, kTrackQ>(la, deferred[q], true, nk, !last, last));
+      tmax[tid] = m;
+#pragma omp barrier
+      ++done;
+      if (last) break;
+      md = 0.0;
+      for (int t = 0; t < nth; ++t) md = std::max(md, tmax[t]);
+      if (md > limit) break;
+    }
+    if (tid == 0) {
+      done_out = done;
+      md_out = md;
+    }
+  }
+  *maxd_out = md_out;
+  *drifted = !(done_out == 1 && done_out == todo);
+  return done_out;
+}
 
 // The fused step. Each body computes every pair it is in from its own side: as the owner (del =
 // x_i - x_j, the list's orientation) with the pair's history, as the partner (del = x_j - x_i)
@@ -554,6 +641,31 @@ __attribute__((flatten)) std::int64_t fused_steps_region(const FusedArrays& fa, 
 
 }  // namespace
 
+void Engine::build_sweep_lists(std::int64_t chunk, std::int64_t block) {
+  const std::int64_t n = bodies_.size();
+  // the lowest and highest owner of a pair each body is in (itself for the pairs it owns)
+  std::vector<std::int32_t> lo(static_cast<std::size_t>(n)), hi(static_cast<std::size_t>(n));
+  for (std::int64_t i = 0; i < n; ++i) lo[i] = hi[i] = static_cast<std::int32_t>(i);
+  for (std::int64_t k = 0; k < pairs_.size(); ++k) {
+    const std::int32_t o = pairs_.a[k], b = pairs_.b[k];
+    lo[b] = std::min(lo[b], o);
+    hi[b] = std::max(hi[b], o);
+  }
+  const std::int64_t nblock = (n + block - 1) / block;
+  sweep_release_start_.assign(nblock + 1, 0);
+  sweep_deferred_.clear();
+  auto inside = [&](std::int64_t i) { return lo[i] / chunk == i / chunk && hi[i] / chunk == i / chunk; };
+  for (std::int64_t i = 0; i < n; ++i) {
+    if (inside(i)) ++sweep_release_start_[hi[i] / block + 1];
+    else sweep_deferred_.push_back(static_cast<std::int32_t>(i));
+  }
+  for (std::int64_t b = 0; b < nblock; ++b) sweep_release_start_[b + 1] += sweep_release_start_[b];
+  sweep_release_.resize(sweep_release_start_[nblock]);
+  std::vector<std::int64_t> fill(sweep_release_start_.begin(), sweep_release_start_.end() - 1);
+  for (std::int64_t i = 0; i < n; ++i)
+    if (inside(i)) sweep_release_[fill[hi[i] / block]++] = static_cast<std::int32_t>(i);
+}
+
 void Engine::build_full_list() {
   const std::int64_t n = bodies_.size();
   const auto& os = pairs_.owner_start;
@@ -598,12 +710,14 @@ void Engine::lean_steps(std::int64_t nsteps) {
   }
   std::int64_t s = 0;
   bool need_full = true;  // the full list (and the partners' history copies) of the current pairs
+  bool need_sweep = true;  // the sweep lists of the current pairs
   std::vector<std::uint8_t> contact_flag;  // per body, for the pair loop and body loop steps
   while (s < nsteps) {
     if (!neighbours_valid_ || max_disp_sq_ > limit) {
       rebuild_neighbours();
       max_disp_sq_ = 0.0;
       need_full = true;
+      need_sweep = true;
     }
     // the batch compute_pair_forces would hand the law (history updated)
     PairBatch bt;
@@ -672,10 +786,25 @@ void Engine::lean_steps(std::int64_t nsteps) {
       a.in_contact = contact_flag.data();
       a.ii = inv_i.data();
       a.ii_stride = 1;
+      if (sweep_enabled_) {
+        if (need_sweep) {
+          build_sweep_lists(kSweepChunk, kSweepBlock);
+          need_sweep = false;
+        }
+        const std::int64_t nd = static_cast<std::int64_t>(sweep_deferred_.size());
+#define FLOEJAM_SWEEP_REGION(P, S, Q)                                                                             \
+  {                                                                                                               \
+    done = lean_sweep_region<P, S, Q>(a, n, p, bt, mass.data(), sweep_release_start_.data(), sweep_release_.data(), \
+                                      sweep_deferred_.data(), nd, nsteps - s, limit, &md, &drifted);              \
+  }
+        FLOEJAM_LEAN_DISPATCH(FLOEJAM_SWEEP_REGION);
+#undef FLOEJAM_SWEEP_REGION
+      } else {
 #define FLOEJAM_LEAN_REGION(P, S, Q) \
   { done = lean_steps_region<P, S, Q>(a, n, p, bt, mass.data(), nsteps - s, limit, &md, &drifted); }
-      FLOEJAM_LEAN_DISPATCH(FLOEJAM_LEAN_REGION);
+        FLOEJAM_LEAN_DISPATCH(FLOEJAM_LEAN_REGION);
 #undef FLOEJAM_LEAN_REGION
+      }
     }
     s += done;
     for (std::int64_t k = 0; k < done; ++k) {

@@ -139,6 +139,11 @@ class Engine {
   //   computed from both of its bodies (body_pass_lean.cpp); bitwise the results without it.
   void set_fused_sphere_steps(bool on) { fused_enabled_ = on; }
   bool fused_sphere_steps() const { return fused_enabled_; }
+  // sweep_sphere_steps - within the lean path, move each body inside the pair loop as soon as the
+  //   last of its pairs is computed, while its data are still in cache (body_pass_lean.cpp);
+  //   bitwise the results without it.
+  void set_sweep_sphere_steps(bool on) { sweep_enabled_ = on; }
+  bool sweep_sphere_steps() const { return sweep_enabled_; }
   // grid_cell_pruning - the neighbour build passes over grid cells out of every body's reach
   //   (neighbour/size_class_grid.hpp); the same pairs either way.
   void set_grid_cell_pruning(bool on) { grid_.set_cell_pruning(on); }
@@ -255,6 +260,12 @@ class Engine {
   std::vector<std::int32_t> full_other_;
   std::vector<double> full_mirror_;
   std::vector<double> buf_x_, buf_v_, buf_w_;
+  // sweep sphere steps (body_pass_lean.cpp): per block of owners, the bodies whose pairs are all
+  // computed once that block's pairs are (CSR), and the bodies left for after the pair sweep
+  bool sweep_enabled_ = false;
+  std::vector<std::int64_t> sweep_release_start_;
+  std::vector<std::int32_t> sweep_release_, sweep_deferred_;
+  void build_sweep_lists(std::int64_t chunk, std::int64_t block);
 };
 
 }  // namespace floejam::dem

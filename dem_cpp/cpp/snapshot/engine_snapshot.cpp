@@ -208,6 +208,7 @@ void Engine::restore(const std::vector<std::uint8_t>& bytes) {
   e.timing_ = timing_;
   e.phase_ = phase_;
   e.fused_enabled_ = fused_enabled_;
+  e.sweep_enabled_ = sweep_enabled_;
   e.grid_.set_cell_pruning(grid_.cell_pruning());
   *this = std::move(e);
 }
