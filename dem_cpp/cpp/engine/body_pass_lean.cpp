@@ -240,12 +240,6 @@ void Engine::lean_body_pass(bool gather, bool kick_end, bool kick_drift) {
 
 namespace {
 
-// Steps in one parallel region until the run ends or the Verlet skin asks for a rebuild: per
-// step the pair loop, a barrier, the body loop, a barrier, and every thread reading the same
-// per-thread maxima (so each takes the same decision). Returns the steps done; *maxd_out is the
-// largest displacement after the last drift, *drifted whether the region drifted at all.
-// The totals F, T are stored only at the run's last step: within the run they are used where
-// they are gathered and nothing else reads them before the next gather.
 // A sphere's angular velocity from its angular momentum, as lean_body computes it.
 struct SpinFromAngMom {
   const double *L, *ii;
@@ -274,6 +268,12 @@ constexpr std::int64_t kSweepChunk = 1024;
 constexpr std::int64_t kSweepBlock = 64;
 static_assert(kSweepChunk % kSweepBlock == 0, "a chunk is a whole number of blocks");
 
+// Steps in one parallel region until the run ends or the Verlet skin asks for a rebuild: per
+// step the pair loop, a barrier, the body loop, a barrier, and every thread reading the same
+// per-thread maxima (so each takes the same decision). Returns the steps done; *maxd_out is the
+// largest displacement after the last drift, *drifted whether the region drifted at all.
+// The totals F, T are stored only at the run's last step: within the run they are used where
+// they are gathered and nothing else reads them before the next gather.
 template <bool kPlanar, bool kSync, bool kTrackQ>
 __attribute__((flatten)) std::int64_t lean_steps_region(const LeanArrays& a, std::int64_t n, const HookeHistoryParams& p, const PairBatch& bt,
                                const double* mass, std::int64_t todo, double limit, double* maxd_out,
