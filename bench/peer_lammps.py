@@ -77,7 +77,7 @@ SEED_LAW = {"E_contact": 1.0e7, "damping_ratio": 0.9, "kt_ratio": 0.6, "mu": 0.5
 def run_lammps(args, case: str, threads: int, work: Path, tag: str) -> dict:
     infile, data, extra, _ = CASES[case]
     lmp = Path(args.lammps_venv) / "bin" / "lmp"
-    env = dict(os.environ, OMP_NUM_THREADS=str(threads), OMP_WAIT_POLICY=args.wait_policy)
+    env = omp_env(threads, args.wait_policy)
     env["LD_LIBRARY_PATH"] = str(Path(args.lammps_venv) / "lib") + (":" + env["LD_LIBRARY_PATH"] if env.get("LD_LIBRARY_PATH") else "")
     log = work / f"lmp_{tag}.log"
     cmd = [str(lmp), "-sf", "omp", "-pk", "omp", str(threads), "-nocite", "-in", str(Path(args.peer) / infile),
@@ -138,6 +138,8 @@ def floejam_worker(argv: list[str]) -> None:
     print(json.dumps({"loop_s": elapsed, "cpu_s": cpu, "atoms": len(eng), "ke": ke, "neighbour": eng.neighbour_stats(),
                       "build": dem.build_info(), "lean_path": eng.lean_path_applies,
                       "track_orientation": eng.track_orientation, "fused_sphere_steps": eng.fused_sphere_steps,
+                      "spatial_order": eng.spatial_order, "thread_affinity": eng.thread_affinity,
+                      "cross_class_from_large": eng.cross_class_from_large,
                       "load": os.getloadavg()[0]}))
 
 
@@ -182,8 +184,18 @@ def disk_worker(dem, data, threads: int, nwarm: int, nrun: int, phases: bool) ->
     print(json.dumps(out))
 
 
+def omp_env(threads: int, policy: str) -> dict:
+    """The environment of a run: N OpenMP threads and the wait policy ("default": left unset, as
+    the peer's RESULTS.md ran LAMMPS; libgomp then spins briefly before it sleeps)."""
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+    env.pop("OMP_WAIT_POLICY", None)
+    if policy != "default":
+        env["OMP_WAIT_POLICY"] = policy
+    return env
+
+
 def run_floejam(args, case: str, threads: int, work: Path) -> dict:
-    env = dict(os.environ, OMP_NUM_THREADS=str(threads), OMP_WAIT_POLICY=args.wait_policy)
+    env = omp_env(threads, args.wait_policy)
     out = subprocess.run([sys.executable, __file__, "--worker", case, str(threads), str(work / CASES[case][1]),
                           str(args.nwarm), str(args.nrun), args.orientation, args.fused, args.phase_times],
                          env=env, check=True, capture_output=True, text=True)
@@ -210,9 +222,10 @@ def main() -> int:
     p.add_argument("--lammps-venv", default="/tmp/lmp")
     p.add_argument("--peer", default=str(DEFAULT_PEER), help="folder with the peer's LAMMPS inputs and gen_data.py")
     p.add_argument("--work", default="/tmp/floejam_peer_lammps")
-    p.add_argument("--wait-policy", choices=["passive", "active"], default="passive",
-                   help="OMP_WAIT_POLICY for both codes; on a shared, oversubscribed machine spinning threads "
-                        "slow both codes by up to 10x at 2 threads, so passive is the default")
+    p.add_argument("--wait-policy", choices=["default", "passive", "active"], default="default",
+                   help="OMP_WAIT_POLICY for both codes: default leaves it unset, as the peer's RESULTS.md ran "
+                        "LAMMPS (passive slows LAMMPS's many short parallel regions 2-3x at 2 threads on a quiet "
+                        "machine, so it flatters floejam; on an oversubscribed machine spinning slows both)")
     p.add_argument("--orientation", choices=["off", "on"], default="off",
                    help="floejam's track_orientation: LAMMPS nve/sphere integrates no orientation, so off "
                         "compares the same work; positions and velocities are bitwise the same either way")
@@ -259,6 +272,9 @@ def main() -> int:
                 "floejam_track_orientation": r["floejam"][0].get("track_orientation"),
                 "floejam_lean_path": r["floejam"][0].get("lean_path"),
                 "floejam_fused_sphere_steps": r["floejam"][0].get("fused_sphere_steps"),
+                "floejam_spatial_order": r["floejam"][0].get("spatial_order"),
+                "floejam_thread_affinity": r["floejam"][0].get("thread_affinity"),
+                "floejam_cross_class_from_large": r["floejam"][0].get("cross_class_from_large"),
                 "reps": args.reps,
                 "floejam_particle_steps_per_s": n * args.nrun / fj,
                 "lammps_particle_steps_per_s": n * args.nrun / lam,

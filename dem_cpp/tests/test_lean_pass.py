@@ -10,8 +10,10 @@ import floejam.dem as dem
 LAW = {"kn": 1e7, "kt": 2.0 / 7.0 * 1e7, "gamma_n": 80.0, "mu": 0.5}
 
 
-def raft(integrator, planar, n_side=12, seed=3, gravity=(0.0, 0.0, 0.0), fixed_every=0, radii=None, threads=1):
-    """A jostling raft of spheres packed closer than touching, in a periodic box."""
+def raft(integrator, planar, n_side=12, seed=3, gravity=(0.0, 0.0, 0.0), fixed_every=0, radii=None, threads=1,
+         shuffle=False):
+    """A jostling raft of spheres packed closer than touching, in a periodic box; with `shuffle`
+    the bodies are stored in random order (ids 1..n go to random lattice sites)."""
     rng = np.random.default_rng(seed)
     spacing = 2.9
     g = np.arange(n_side) * spacing
@@ -30,6 +32,10 @@ def raft(integrator, planar, n_side=12, seed=3, gravity=(0.0, 0.0, 0.0), fixed_e
     if fixed_every:
         fixed = (np.arange(n) % fixed_every == 0).astype(np.uint8)
     r = np.full(n, 1.5) if radii is None else radii(rng, n)
+    if shuffle:
+        perm = rng.permutation(n)
+        pos, vel, omega, r = pos[perm], vel[perm], omega[perm], r[perm]
+        fixed = None if fixed is None else fixed[perm]
     eng.add_floes(np.arange(1, n + 1), pos, 0.0, r, 917.0, velocities=vel, angular_velocities=omega, fixed=fixed)
     return eng
 
@@ -186,6 +192,87 @@ def test_grid_cell_pruning_finds_the_same_pairs(planar):
         st = eng.neighbour_stats()
         assert st["builds"] >= 3 and st["size_classes"] == 3
         assert eng.grid_cell_pruning == prune
+        pairs.append(st["pairs"])
+        snaps.append(eng.snapshot())
+    assert pairs[0] == pairs[1] and pairs[0] > 400
+    assert snaps[0] == snaps[1]
+
+
+@pytest.mark.parametrize("integrator,planar", [("lammps_verlet", True), ("splitting", False)])
+@pytest.mark.parametrize("threads", [1, 2])
+def test_spatial_order_gives_bitwise_the_same_state(integrator, planar, threads):
+    # bodies stored in random order, so the lean path lays them out; three size classes; in 3D
+    # with gravity, fixed bodies and orientations tracked; runs of several lengths, one longer
+    # than the 1000 steps after which the layout is made again in the middle of a run
+    def radii(rng, n):
+        r = np.full(n, 1.4)
+        r[rng.choice(n, size=6, replace=False)] = 3.5
+        r[rng.choice(n, size=2, replace=False)] = 8.0
+        return r
+
+    kw = dict(gravity=(0.0, 0.0, 0.0) if planar else (0.0, 0.0, -9.81), fixed_every=0 if planar else 11,
+              radii=radii, threads=threads, shuffle=True, n_side=20)
+    snaps, stats = [], []
+    for order in (True, False):
+        eng = raft(integrator, planar, **kw)
+        eng.spatial_order = order
+        assert eng.spatial_order == order
+        eng.track_orientation = not planar
+        for steps in (1, 40, 1300, 7):
+            eng.run(steps)
+        st = eng.neighbour_stats()
+        assert st["builds"] >= 4 and st["size_classes"] == 3
+        stats.append(st)
+        snaps.append(eng.snapshot())
+    assert eng.contacts()["id_a"].size > 20  # still in contact after the raft has cooled
+    # laid out at the first run, kept by the next, made again after 1000 steps inside the long one;
+    # never without the switch
+    assert stats[0]["spatial_layouts"] == 2 and stats[1]["spatial_layouts"] == 0
+    assert snaps[0] == snaps[1]
+
+
+def test_spatial_order_is_skipped_where_the_bodies_are_stored_in_order():
+    eng = raft("lammps_verlet", True, n_side=16)  # lattice sites in row order
+    eng.run(200)
+    assert eng.neighbour_stats()["spatial_layouts"] == 0
+    shuffled = raft("lammps_verlet", True, n_side=16, shuffle=True)
+    shuffled.run(200)
+    assert shuffled.neighbour_stats()["spatial_layouts"] == 1
+
+
+@pytest.mark.parametrize("shuffle", [False, True])
+def test_thread_affinity_modes_give_bitwise_the_same_state(shuffle):
+    snaps = []
+    for mode in ("auto", "on", "off"):
+        eng = raft("lammps_verlet", True, n_side=16, threads=2, shuffle=shuffle)
+        eng.thread_affinity = mode
+        assert eng.thread_affinity == mode
+        eng.run(400)
+        assert eng.neighbour_stats()["builds"] >= 3
+        snaps.append(eng.snapshot())
+    assert snaps[0] == snaps[1] == snaps[2]
+    with pytest.raises(ValueError, match="thread_affinity must be"):
+        eng.thread_affinity = "sometimes"
+
+
+@pytest.mark.parametrize("planar", [True, False])
+def test_cross_class_pairs_from_the_large_side_give_the_same_list(planar):
+    # three size classes; the pair list (pairs, orientation, order) decides the state bitwise, so
+    # equal snapshots after several rebuilds mean equal lists
+    def radii(rng, n):
+        r = np.full(n, 1.4)
+        r[rng.choice(n, size=6, replace=False)] = 3.5
+        r[rng.choice(n, size=2, replace=False)] = 8.0
+        return r
+
+    snaps, pairs = [], []
+    for cross in (True, False):
+        eng = raft("lammps_verlet", planar, n_side=20, radii=radii, threads=2, shuffle=True)
+        eng.cross_class_from_large = cross
+        assert eng.cross_class_from_large == cross
+        eng.run(300)
+        st = eng.neighbour_stats()
+        assert st["builds"] >= 3 and st["size_classes"] == 3
         pairs.append(st["pairs"])
         snaps.append(eng.snapshot())
     assert pairs[0] == pairs[1] and pairs[0] > 400

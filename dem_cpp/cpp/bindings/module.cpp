@@ -354,6 +354,7 @@ PYBIND11_MODULE(_core, m) {
              d["pairs"] = s.pairs;
              d["size_classes"] = s.size_classes;
              d["cells"] = s.cells;
+             d["spatial_layouts"] = s.spatial_layouts;
              return d;
            })
       .def("contact_law",
@@ -371,6 +372,25 @@ PYBIND11_MODULE(_core, m) {
       .def_property("lean_body_pass", &fd::Engine::lean_body_pass_enabled, &fd::Engine::set_lean_body_pass,
                     "Use the lean body pass where it applies (every body a sphere, no walls; default True). "
                     "Bitwise the results of the general pass. A run option, not part of a snapshot.")
+      .def_property("spatial_order", &fd::Engine::spatial_order, &fd::Engine::set_spatial_order,
+                    "Within the lean path, when the bodies are not stored in a spatial order already (fewer than 90% "
+                    "of the pairs join bodies within n / 8 of each other in index), run the steps on copies of the "
+                    "bodies laid out along a Z curve through space (recomputed every 1000 steps) and of the pair list renumbered to them (default True). "
+                    "Every pair and body is computed as without it and sums its pairs in the same order: bitwise "
+                    "the results without it. A run option, not part of a snapshot.")
+      .def_property(
+          "thread_affinity",
+          [](const fd::Engine& e) { return std::string(e.thread_affinity() == 1 ? "on" : e.thread_affinity() == 2 ? "off" : "auto"); },
+          [](fd::Engine& e, const std::string& m) {
+            if (m == "auto") e.set_thread_affinity(0);
+            else if (m == "on") e.set_thread_affinity(1);
+            else if (m == "off") e.set_thread_affinity(2);
+            else throw py::value_error("thread_affinity must be 'auto', 'on' or 'off', not '" + m + "'");
+          },
+          "Within the lean path, whether each thread keeps one range of bodies for both loops of a step: "
+          "'auto' (default) when at least 90% of the pairs join two bodies of one thread's range (bodies "
+          "stored in a spatial order), 'on', 'off' (chunks to whichever thread is free). Bitwise the same "
+          "results. A run option, not part of a snapshot.")
       .def_property("sweep_sphere_steps", &fd::Engine::sweep_sphere_steps, &fd::Engine::set_sweep_sphere_steps,
                     "Within the lean path, move each body inside the pair loop as soon as the last of its pairs "
                     "is computed (default False: not measured faster); bodies with pairs owned in other chunks of the loop move after it. "
@@ -383,6 +403,12 @@ PYBIND11_MODULE(_core, m) {
                     "Let the neighbour build pass over grid cells out of every body's reach (default True). "
                     "The pairs found are the same; off checks every body of the stencil. A run option, "
                     "not part of a snapshot.")
+      .def_property("cross_class_from_large", &fd::Engine::cross_class_from_large,
+                    &fd::Engine::set_cross_class_from_large,
+                    "Let the neighbour build find the pairs between size classes from the larger body's side "
+                    "(default True): each large body scans the small grid cells within its reach instead of every "
+                    "small body scanning the large cells around it. The same pair list, in the same order. A run "
+                    "option, not part of a snapshot.")
       .def_property_readonly("lean_path_applies", &fd::Engine::lean_path_applies,
                              "Whether the next run takes the lean body pass (as of the last run or set-up).")
       .def_property("exact_axisymmetric_rotation", &fd::Engine::exact_axisymmetric_rotation,

@@ -12,6 +12,7 @@
 // bitwise the same and only the reported orientations stand still.
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <vector>
 
 #include "contact/hooke_history_lammps.hpp"
@@ -277,7 +278,7 @@ static_assert(kSweepChunk % kSweepBlock == 0, "a chunk is a whole number of bloc
 template <bool kPlanar, bool kSync, bool kTrackQ>
 __attribute__((flatten)) std::int64_t lean_steps_region(const LeanArrays& a, std::int64_t n, const HookeHistoryParams& p, const PairBatch& bt,
                                const double* mass, std::int64_t todo, double limit, double* maxd_out,
-                               bool* drifted) {
+                               bool* drifted, bool affine) {
   const bool periodic = bt.box.any();
 #ifdef _OPENMP
   std::vector<double> tmax(static_cast<std::size_t>(omp_get_max_threads()), 0.0);
@@ -300,7 +301,37 @@ __attribute__((flatten)) std::int64_t lean_steps_region(const LeanArrays& a, std
     const SpinFromAngMom spin{la.angm, la.ii, la.ii_stride, la.fixed, bt.omega};
     std::int64_t done = 0;
     double md = 0.0;
+    // affine: each thread keeps one range of owners for both loops, so the bodies it moves are
+    // those whose pairs it computed (their data stay in its core's cache from step to step)
+    // The ranges split the work f(i) = owned pairs + partner pairs + 2 per body before body i
+    // (monotone in i) evenly.
+    auto work_before = [&](std::int64_t i) { return la.ostart[i] + la.pstart[i] + 2 * i; };
+    auto split = [&](int t) {
+      if (t <= 0) return std::int64_t{0};
+      if (t >= nth) return n;
+      const std::int64_t goal = work_before(n) * t / nth;
+      std::int64_t lo = 0, hi = n;
+      while (lo < hi) {
+        const std::int64_t mid = lo + (hi - lo) / 2;
+        if (work_before(mid) < goal) lo = mid + 1;
+        else hi = mid;
+      }
+      return lo;
+    };
+    const std::int64_t own_lo = affine ? split(tid) : 0, own_hi = affine ? split(tid + 1) : n;
     while (true) {
+      if (affine) {
+        const std::int64_t k1 = la.ostart[own_hi];
+        for (std::int64_t k = la.ostart[own_lo]; k < k1; ++k) {
+          if (kSync) hooke_history_list_pair(p, bt, periodic, k, mass);
+          else hooke_history_list_pair(p, bt, periodic, k, mass, spin);
+          if (la.in_contact != nullptr && bt.touching[k]) {
+            __atomic_store_n(la.in_contact + bt.a[k], std::uint8_t{1}, __ATOMIC_RELAXED);
+            __atomic_store_n(la.in_contact + bt.b[k], std::uint8_t{1}, __ATOMIC_RELAXED);
+          }
+        }
+#pragma omp barrier
+      } else {
 #pragma omp for schedule(dynamic, kLeanPairChunk)
       for (std::int64_t k = 0; k < bt.n_pairs; ++k) {
         if (kSync) hooke_history_list_pair(p, bt, periodic, k, mass);
@@ -311,11 +342,17 @@ __attribute__((flatten)) std::int64_t lean_steps_region(const LeanArrays& a, std
           __atomic_store_n(la.in_contact + bt.b[k], std::uint8_t{1}, __ATOMIC_RELAXED);
         }
       }
+      }
       const bool last = done + 1 == todo;
       double m = 0.0;
+      if (affine) {
+        for (std::int64_t i = own_lo; i < own_hi; ++i)
+          m = std::max(m, lean_body<kPlanar, kSync, kTrackQ>(la, i, true, last ? 1 : 2, !last, last));
+      } else {
 #pragma omp for schedule(dynamic, kLeanBodyChunk) nowait
       for (std::int64_t i = 0; i < n; ++i)
         m = std::max(m, lean_body<kPlanar, kSync, kTrackQ>(la, i, true, last ? 1 : 2, !last, last));
+      }
       tmax[tid] = m;
 #pragma omp barrier
       ++done;
@@ -695,6 +732,337 @@ void Engine::build_full_list() {
   }
 }
 
+namespace {
+
+// Steps between two recomputations of the spatial order: bodies move little in that time, and
+// the order is only a memory layout (LAMMPS sorts its atoms every 1000 steps by default).
+constexpr std::int64_t kOrderSteps = 1000;
+
+// The bits of x (below 2^21) spread to every third bit.
+inline std::uint64_t spread3(std::uint64_t x) {
+  x &= 0x1fffff;
+  x = (x | x << 32) & 0x1f00000000ffffULL;
+  x = (x | x << 16) & 0x1f0000ff0000ffULL;
+  x = (x | x << 8) & 0x100f00f00f00f00fULL;
+  x = (x | x << 4) & 0x10c30c30c30c30c3ULL;
+  x = (x | x << 2) & 0x1249249249249249ULL;
+  return x;
+}
+
+// Rows of width w: laid out (out[s] = in[order[s]]) or back (out[order[s]] = in[s]).
+template <typename T, typename I>
+void permute_rows(const T* in, T* out, const I* order, std::int64_t rows, int w, bool lay_out) {
+#pragma omp parallel for schedule(static)
+  for (std::int64_t s = 0; s < rows; ++s) {
+    const std::int64_t i = order[s];
+    if (lay_out)
+      for (int c = 0; c < w; ++c) out[w * s + c] = in[w * i + c];
+    else
+      for (int c = 0; c < w; ++c) out[w * i + c] = in[w * s + c];
+  }
+}
+
+}  // namespace
+
+void Engine::build_spatial_order() {
+  // Z-curve (Morton) order of the cells of a grid as fine as the smallest size class's, over
+  // the bodies' bounding box; ties by body index. Only the memory layout depends on it.
+  const std::int64_t n = bodies_.size();
+  const double* pos = bodies_.pos.data();
+  double lo[3] = {pos[0], pos[1], pos[2]};
+  for (std::int64_t i = 1; i < n; ++i)
+    for (int d = 0; d < 3; ++d) lo[d] = std::min(lo[d], pos[3 * i + d]);
+  const double r0 = classes_.upper_radius.empty() ? 1.0 : classes_.upper_radius[0];
+  const double h = std::max(2.0 * r0 + cfg_.skin_m, 1e-9);
+  std::vector<std::pair<std::uint64_t, std::int32_t>> key(static_cast<std::size_t>(n));
+  for (std::int64_t i = 0; i < n; ++i) {
+    std::uint64_t c[3];
+    for (int d = 0; d < 3; ++d) {
+      const double f = std::floor((pos[3 * i + d] - lo[d]) / h);
+      c[d] = f <= 0.0 ? 0 : (f >= 2097151.0 ? 2097151 : static_cast<std::uint64_t>(f));
+    }
+    key[i] = {spread3(c[0]) | spread3(c[1]) << 1 | spread3(c[2]) << 2, static_cast<std::int32_t>(i)};
+  }
+  std::sort(key.begin(), key.end());
+  order_body_.resize(n);
+  order_slot_.resize(n);
+  for (std::int64_t s = 0; s < n; ++s) {
+    order_body_[s] = key[s].second;
+    order_slot_[key[s].second] = static_cast<std::int32_t>(s);
+  }
+  order_step_ = step_;
+  ++order_layouts_;
+}
+
+void Engine::build_ordered_pairs() {
+  // Pairs keep their orientation (owner, partner) and are listed by owner slot, each owner's
+  // pairs in their order in pairs_; each body's partner pairs are listed in pairs_'s order.
+  // The gather then sums every body's pairs in the order it does without the layout.
+  const std::int64_t n = bodies_.size();
+  const std::int64_t np = pairs_.size();
+  const std::int32_t* slot = order_slot_.data();
+  order_ostart_.assign(n + 1, 0);
+  order_pstart_.assign(n + 1, 0);
+  for (std::int64_t k = 0; k < np; ++k) {
+    ++order_ostart_[slot[pairs_.a[k]] + 1];
+    ++order_pstart_[slot[pairs_.b[k]] + 1];
+  }
+  for (std::int64_t s = 0; s < n; ++s) {
+    order_ostart_[s + 1] += order_ostart_[s];
+    order_pstart_[s + 1] += order_pstart_[s];
+  }
+  order_pair_.resize(np);
+  order_a_.resize(np);
+  order_b_.resize(np);
+  std::vector<std::int64_t> old_to_new(static_cast<std::size_t>(np));
+  std::vector<std::int64_t> fill(order_ostart_.begin(), order_ostart_.end() - 1);
+  for (std::int64_t k = 0; k < np; ++k) {
+    const std::int64_t q = fill[slot[pairs_.a[k]]]++;
+    order_pair_[q] = k;
+    old_to_new[k] = q;
+    order_a_[q] = slot[pairs_.a[k]];
+    order_b_[q] = slot[pairs_.b[k]];
+  }
+  order_ppair_.resize(np);
+  fill.assign(order_pstart_.begin(), order_pstart_.end() - 1);
+  for (std::int64_t k = 0; k < np; ++k) order_ppair_[fill[slot[pairs_.b[k]]]++] = old_to_new[k];
+}
+
+void Engine::ordered_bodies(bool in, bool sync, bool tq, const double* mass, const double* inv_i) {
+  // in: every per-body array the lean region reads or writes, laid out; out: those it writes, back
+  const std::int64_t n = bodies_.size();
+  const std::int32_t* ord = order_body_.data();
+  auto move = [&](auto* id_space, auto& laid, int w) {
+    if (in) {
+      laid.resize(static_cast<std::size_t>(w) * n);
+      permute_rows(id_space, laid.data(), ord, n, w, true);
+    } else {
+      permute_rows(laid.data(), id_space, ord, n, w, false);
+    }
+  };
+  move(bodies_.pos.data(), ord_pos_, 3);
+  move(bodies_.vel.data(), ord_vel_, 3);
+  move(bodies_.ang_mom.data(), ord_angm_, 3);
+  move(bodies_.omega.data(), ord_omg_, 3);
+  move(bodies_.force.data(), ord_frc_, 3);
+  move(bodies_.torque.data(), ord_trq_, 3);
+  if (tq) move(bodies_.quat.data(), ord_quat_, 4);
+  if (sync) {
+    move(vel_eval_.data(), ord_ve_, 3);
+    move(omega_eval_.data(), ord_oe_, 3);
+  }
+  if (in) {  // read only in the region
+    auto lay = [&](const auto* id_space, auto& laid, int w) {
+      laid.resize(static_cast<std::size_t>(w) * n);
+      permute_rows(id_space, laid.data(), ord, n, w, true);
+    };
+    lay(mass, ord_mass_, 1);
+    lay(bodies_.inv_mass.data(), ord_inv_mass_, 1);
+    lay(inv_i, ord_ii_, 1);
+    lay(pos_at_build_.data(), ord_xb_, 3);
+    lay(bodies_.radius.data(), ord_radius_, 1);
+    lay(bodies_.fixed.data(), ord_fixed_, 1);
+  }
+}
+
+void Engine::ordered_pairs(bool in) {
+  const std::int64_t np = pairs_.size();
+  const std::int64_t* ord = order_pair_.data();
+  if (in) {
+    ord_hist_.resize(static_cast<std::size_t>(kHistoryWidth) * np);
+    ord_touch_.resize(np);
+    ord_slot_.resize(static_cast<std::size_t>(kSlotWidth) * np);
+  }
+  permute_rows(in ? pairs_.history.data() : ord_hist_.data(), in ? ord_hist_.data() : pairs_.history.data(), ord, np,
+               kHistoryWidth, in);
+  permute_rows(in ? pairs_.touching.data() : ord_touch_.data(), in ? ord_touch_.data() : pairs_.touching.data(), ord,
+               np, 1, in);
+  permute_rows(in ? pairs_.slot.data() : ord_slot_.data(), in ? ord_slot_.data() : pairs_.slot.data(), ord, np,
+               kSlotWidth, in);
+}
+
+void Engine::rebuild_neighbours_ordered() {
+  // rebuild_neighbours with the pair state held laid out: the same wrap, the same list (built
+  // from the positions in body order), each pair's history and touching flag carried from the
+  // laid-out old list (a pair keeps its orientation, so (owner slot, partner slot) matches),
+  // the slots zero as a fresh list has them.
+  const double t_start = timing_active_ ? phase_clock_s() : 0.0;
+  const std::int64_t n = bodies_.size();
+  const std::int32_t* ord = order_body_.data();
+  permute_rows(ord_pos_.data(), bodies_.pos.data(), ord, n, 3, false);
+  wrap_into_box();
+  std::vector<std::int64_t> old_start;
+  std::vector<std::int32_t> old_b;
+  std::vector<double> old_hist;
+  std::vector<std::uint8_t> old_touch;
+  old_start.swap(order_ostart_);
+  old_b.swap(order_b_);
+  old_hist.swap(ord_hist_);
+  old_touch.swap(ord_touch_);
+  grid_.build(bodies_.pos.data(), bodies_.radius.data(), n, classes_, box_, cfg_.skin_m, &pairs_);
+  build_ordered_pairs();
+  const std::int64_t np = pairs_.size();
+  ord_hist_.assign(static_cast<std::size_t>(kHistoryWidth) * np, 0.0);
+  ord_touch_.assign(np, 0);
+  ord_slot_.assign(static_cast<std::size_t>(kSlotWidth) * np, 0.0);
+  if (old_start.size() == static_cast<std::size_t>(n + 1)) {
+#pragma omp parallel for schedule(dynamic, 512)
+    for (std::int64_t s = 0; s < n; ++s) {
+      const std::int64_t o0 = old_start[s], o1 = old_start[s + 1];
+      if (o0 == o1) continue;
+      for (std::int64_t q = order_ostart_[s]; q < order_ostart_[s + 1]; ++q) {
+        const std::int32_t t = order_b_[q];
+        for (std::int64_t r = o0; r < o1; ++r)
+          if (old_b[r] == t) {
+            for (int h = 0; h < kHistoryWidth; ++h) ord_hist_[kHistoryWidth * q + h] = old_hist[kHistoryWidth * r + h];
+            ord_touch_[q] = old_touch[r];
+            break;
+          }
+      }
+    }
+  }
+  permute_rows(bodies_.pos.data(), ord_pos_.data(), ord, n, 3, true);
+  pos_at_build_.assign(bodies_.pos.data(), bodies_.pos.data() + 3 * n);
+  ord_xb_ = ord_pos_;
+  neighbours_valid_ = true;
+  ++builds_;
+  if (timing_active_) {
+    phase_.neighbour_s += phase_clock_s() - t_start;
+    ++phase_.neighbour_builds;
+  }
+}
+
+void Engine::lean_steps_ordered(std::int64_t nsteps, const double* mass, const double* inv_i) {
+  const HookeHistoryParams p = static_cast<const HookeHistoryLammps&>(*law_).params();
+  const std::int64_t n = bodies_.size();
+  const bool sync = kind_ == IntegratorKind::Splitting;
+  const bool planar = cfg_.planar, tq = track_orientation_;
+  const double limit = 0.25 * cfg_.skin_m * cfg_.skin_m;
+  if (!neighbours_valid_ || max_disp_sq_ > limit) {
+    rebuild_neighbours();
+    max_disp_sq_ = 0.0;
+  }
+  if (kind_ == IntegratorKind::Splitting) {
+    vel_eval_.resize(3 * n);
+    omega_eval_.resize(3 * n);
+  }
+  auto lay_out = [&]() {
+    if (order_step_ < 0 || step_ - order_step_ >= kOrderSteps || static_cast<std::int64_t>(order_body_.size()) != n)
+      build_spatial_order();
+    build_ordered_pairs();
+    ordered_bodies(true, sync, tq, mass, inv_i);
+    ordered_pairs(true);
+  };
+  auto bring_back = [&]() {
+    ordered_bodies(false, sync, tq, mass, inv_i);
+    ordered_pairs(false);
+  };
+  lay_out();
+  std::vector<std::uint8_t> contact_flag(static_cast<std::size_t>(n), 0);
+  bool affine = affinity_mode_ == 1;
+  bool need_affinity = true;
+  std::int64_t s = 0;
+  while (s < nsteps) {
+    if (max_disp_sq_ > limit) {
+      if (step_ - order_step_ >= kOrderSteps) {
+        // a new layout: everything back to body order, the plain rebuild, laid out again
+        bring_back();
+        rebuild_neighbours();
+        lay_out();
+      } else {
+        rebuild_neighbours_ordered();
+      }
+      max_disp_sq_ = 0.0;
+      need_affinity = true;
+    }
+    if (need_affinity && affinity_mode_ == 0) {
+      // pairs local to thread ranges in the laid-out numbering
+      const int nth = threads();
+      const std::int64_t np = pairs_.size();
+      std::int64_t local = 0;
+      for (std::int64_t k = 0; k < np; ++k)
+        local += (static_cast<std::int64_t>(order_a_[k]) * nth / n) == (static_cast<std::int64_t>(order_b_[k]) * nth / n);
+      affine = nth <= 1 || static_cast<double>(local) >= 0.9 * static_cast<double>(np);
+      need_affinity = false;
+    }
+    PairBatch bt;
+    bt.n_pairs = pairs_.size();
+    bt.a = order_a_.data();
+    bt.b = order_b_.data();
+    bt.pos = ord_pos_.data();
+    bt.vel = sync ? ord_ve_.data() : ord_vel_.data();
+    bt.omega = sync ? ord_oe_.data() : ord_omg_.data();
+    bt.radius = ord_radius_.data();
+    bt.inv_mass = ord_inv_mass_.data();
+    bt.box = box_;
+    bt.dt = dt_;
+    bt.update_history = true;
+    bt.history = ord_hist_.data();
+    bt.touching = ord_touch_.data();
+    bt.slot = ord_slot_.data();
+    LeanArrays a;
+    lean_arrays(&a, true);
+    a.slot = ord_slot_.data();
+    a.touch = ord_touch_.data();
+    a.ostart = order_ostart_.data();
+    a.pstart = order_pstart_.data();
+    a.ppair = order_ppair_.data();
+    a.pos = ord_pos_.data();
+    a.vel = ord_vel_.data();
+    a.angm = ord_angm_.data();
+    a.omg = ord_omg_.data();
+    a.frc = ord_frc_.data();
+    a.trq = ord_trq_.data();
+    a.quat = tq ? ord_quat_.data() : nullptr;
+    a.mass = ord_mass_.data();
+    a.inv_mass = ord_inv_mass_.data();
+    a.inv_inertia = nullptr;  // the region reads the compact a.ii
+    a.ii = ord_ii_.data();
+    a.ii_stride = 1;
+    a.xb = ord_xb_.data();
+    a.fixed = ord_fixed_.data();
+    a.ve_out = sync ? ord_ve_.data() : nullptr;
+    a.oe_out = sync ? ord_oe_.data() : nullptr;
+    a.in_contact = contact_flag.data();
+    double md = 0.0;
+    bool drifted = false;
+    std::int64_t done = 0;
+#define FLOEJAM_LEAN_REGION(P, S, Q) \
+  { done = lean_steps_region<P, S, Q>(a, n, p, bt, ord_mass_.data(), nsteps - s, limit, &md, &drifted, affine); }
+    FLOEJAM_LEAN_DISPATCH(FLOEJAM_LEAN_REGION);
+#undef FLOEJAM_LEAN_REGION
+    s += done;
+    for (std::int64_t k = 0; k < done; ++k) {
+      ++step_;
+      time_s_ += dt_;
+    }
+    if (drifted) max_disp_sq_ = md;
+  }
+  bring_back();
+}
+
+bool Engine::pairs_near_in_index() const {
+  // bodies stored in a spatial order already (a lattice stored row by row): at least 90% of the
+  // pairs join bodies at most n / 8 apart in index
+  const std::int64_t n = bodies_.size(), np = pairs_.size();
+  const std::int64_t near = std::max<std::int64_t>(64, n / 8);
+  std::int64_t count = 0;
+  for (std::int64_t k = 0; k < np; ++k) count += std::abs(static_cast<std::int64_t>(pairs_.a[k]) - pairs_.b[k]) <= near;
+  return static_cast<double>(count) >= 0.9 * static_cast<double>(np);
+}
+
+bool Engine::pairs_local_to_threads(double share) const {
+  // the owner ranges an even split by owners gives (the region splits by work, close to this
+  // on a uniform raft); a pair is local when both its bodies are in one range
+  const int nth = threads();
+  const std::int64_t n = bodies_.size(), np = pairs_.size();
+  if (nth <= 1 || np == 0) return true;
+  std::int64_t local = 0;
+  for (std::int64_t k = 0; k < np; ++k)
+    local += (static_cast<std::int64_t>(pairs_.a[k]) * nth / n) == (static_cast<std::int64_t>(pairs_.b[k]) * nth / n);
+  return static_cast<double>(local) >= share * static_cast<double>(np);
+}
+
 void Engine::lean_steps(std::int64_t nsteps) {
   const HookeHistoryParams p = static_cast<const HookeHistoryLammps&>(*law_).params();
   const std::int64_t n = bodies_.size();
@@ -708,8 +1076,20 @@ void Engine::lean_steps(std::int64_t nsteps) {
     mass[i] = 1.0 / bodies_.inv_mass[i];
     inv_i[i] = bodies_.inv_inertia[3 * i];
   }
+  if (order_enabled_ && !fused_enabled_ && !sweep_enabled_ && n > 1) {
+    if (!neighbours_valid_ || max_disp_sq_ > limit) {
+      rebuild_neighbours();
+      max_disp_sq_ = 0.0;
+    }
+    if (!pairs_near_in_index()) {
+      lean_steps_ordered(nsteps, mass.data(), inv_i.data());
+      return;
+    }
+  }
   std::int64_t s = 0;
   bool need_full = true;  // the full list (and the partners' history copies) of the current pairs
+  bool need_affinity = true;  // whether the current pairs suit thread affinity (auto)
+  bool affine = affinity_mode_ == 1;
   bool need_sweep = true;  // the sweep lists of the current pairs
   std::vector<std::uint8_t> contact_flag;  // per body, for the pair loop and body loop steps
   while (s < nsteps) {
@@ -718,6 +1098,11 @@ void Engine::lean_steps(std::int64_t nsteps) {
       max_disp_sq_ = 0.0;
       need_full = true;
       need_sweep = true;
+      need_affinity = true;
+    }
+    if (need_affinity && affinity_mode_ == 0) {
+      affine = pairs_local_to_threads(0.9);
+      need_affinity = false;
     }
     // the batch compute_pair_forces would hand the law (history updated)
     PairBatch bt;
@@ -801,7 +1186,7 @@ void Engine::lean_steps(std::int64_t nsteps) {
 #undef FLOEJAM_SWEEP_REGION
       } else {
 #define FLOEJAM_LEAN_REGION(P, S, Q) \
-  { done = lean_steps_region<P, S, Q>(a, n, p, bt, mass.data(), nsteps - s, limit, &md, &drifted); }
+  { done = lean_steps_region<P, S, Q>(a, n, p, bt, mass.data(), nsteps - s, limit, &md, &drifted, affine); }
         FLOEJAM_LEAN_DISPATCH(FLOEJAM_LEAN_REGION);
 #undef FLOEJAM_LEAN_REGION
       }

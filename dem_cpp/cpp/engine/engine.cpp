@@ -314,11 +314,10 @@ void Engine::test_set_inertia(std::int64_t i, const double inertia[3]) {
   forces_valid_ = false;
 }
 
-void Engine::rebuild_neighbours() {
-  const double t_start = timing_active_ ? phase_clock_s() : 0.0;
+void Engine::wrap_into_box() {
+  // Wrap positions into the periodic box, counting images.
   const std::int64_t n = bodies_.size();
   double* pos = bodies_.pos.data();
-  // Wrap positions into the periodic box, counting images.
   if (box_.any()) {
     for (std::int64_t i = 0; i < n; ++i)
       for (int d = 0; d < 3; ++d)
@@ -330,6 +329,13 @@ void Engine::rebuild_neighbours() {
           }
         }
   }
+}
+
+void Engine::rebuild_neighbours() {
+  const double t_start = timing_active_ ? phase_clock_s() : 0.0;
+  const std::int64_t n = bodies_.size();
+  double* pos = bodies_.pos.data();
+  wrap_into_box();
   PairList old;
   old.a.swap(pairs_.a);
   old.b.swap(pairs_.b);
@@ -699,6 +705,7 @@ NeighbourStats Engine::neighbour_stats() const {
   s.pairs = pairs_.size();
   s.size_classes = static_cast<std::int64_t>(classes_.upper_radius.size());
   s.cells = grid_.cells_total();
+  s.spatial_layouts = order_layouts_;
   return s;
 }
 

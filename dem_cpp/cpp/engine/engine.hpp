@@ -65,6 +65,7 @@ struct NeighbourStats {
   std::int64_t pairs = 0;
   std::int64_t size_classes = 0;
   std::int64_t cells = 0;
+  std::int64_t spatial_layouts = 0;  // times the lean path laid the bodies out (spatial_order)
 };
 
 class Engine {
@@ -144,10 +145,31 @@ class Engine {
   //   bitwise the results without it.
   void set_sweep_sphere_steps(bool on) { sweep_enabled_ = on; }
   bool sweep_sphere_steps() const { return sweep_enabled_; }
+  // spatial_order - within the lean path, when the bodies are not stored in a spatial order
+  //   already (fewer than 90% of the pairs join bodies within n / 8 of each other in index), the
+  //   steps of a run go on copies of the bodies laid out along a Z curve through space
+  //   (recomputed every 1000 steps) and of the pair list renumbered to them, so that bodies in
+  //   contact sit near each other in memory; every pair
+  //   and body is computed as without it and sums its pairs in the same order, and the neighbour
+  //   list is built as without it: bitwise the same results (body_pass_lean.cpp).
+  void set_spatial_order(bool on) { order_enabled_ = on; }
+  bool spatial_order() const { return order_enabled_; }
+  // thread_affinity - within the lean path, each thread keeps one range of bodies for both loops
+  //   of a step, so it moves the bodies whose pairs it computed, instead of chunks going to
+  //   whichever thread is free (which suits cores taken by other work, and bodies stored in no
+  //   spatial order). 0 (auto, the default): with affinity when at least 90% of the pairs join
+  //   two bodies of one thread's range (bodies stored in a spatial order), checked at every
+  //   neighbour build; 1 always; 2 never. Bitwise the same results in every mode.
+  void set_thread_affinity(int mode) { affinity_mode_ = mode; }
+  int thread_affinity() const { return affinity_mode_; }
   // grid_cell_pruning - the neighbour build passes over grid cells out of every body's reach
   //   (neighbour/size_class_grid.hpp); the same pairs either way.
   void set_grid_cell_pruning(bool on) { grid_.set_cell_pruning(on); }
   bool grid_cell_pruning() const { return grid_.cell_pruning(); }
+  // cross_class_from_large - the neighbour build finds the pairs between size classes from the
+  //   larger body's side (neighbour/size_class_grid.hpp); the same pair list either way.
+  void set_cross_class_from_large(bool on) { grid_.set_cross_from_large(on); }
+  bool cross_class_from_large() const { return grid_.cross_from_large(); }
   bool lean_path_applies() const;
   // exact_axisymmetric_rotation - the torque-free rotation of an axisymmetric body (a floe:
   //   equal inertia about its body x and y axes) in the splitting integrator in closed form
@@ -266,6 +288,29 @@ class Engine {
   std::vector<std::int64_t> sweep_release_start_;
   std::vector<std::int32_t> sweep_release_, sweep_deferred_;
   void build_sweep_lists(std::int64_t chunk, std::int64_t block);
+  int affinity_mode_ = 0;  // thread_affinity (body_pass_lean.cpp)
+  void wrap_into_box();
+  // spatial order of the lean steps (body_pass_lean.cpp): slot -> body and body -> slot of the
+  // laid-out copies (recomputed every kOrderSteps steps) and the step it was computed at; the
+  // current pairs renumbered to it (new -> old pair index, owner and partner slots, CSR of
+  // both sides); the copies the steps run on
+  bool order_enabled_ = true;
+  std::int64_t order_step_ = -1;
+  std::int64_t order_layouts_ = 0;
+  std::vector<std::int32_t> order_body_, order_slot_;
+  std::vector<std::int64_t> order_pair_, order_ostart_, order_pstart_, order_ppair_;
+  std::vector<std::int32_t> order_a_, order_b_;
+  std::vector<double> ord_pos_, ord_vel_, ord_angm_, ord_omg_, ord_frc_, ord_trq_, ord_quat_, ord_mass_,
+      ord_inv_mass_, ord_ii_, ord_xb_, ord_radius_, ord_ve_, ord_oe_, ord_hist_, ord_slot_;
+  std::vector<std::uint8_t> ord_fixed_, ord_touch_;
+  void build_spatial_order();
+  void build_ordered_pairs();
+  void ordered_bodies(bool in, bool sync, bool tq, const double* mass, const double* inv_i);
+  void ordered_pairs(bool in);
+  void rebuild_neighbours_ordered();
+  void lean_steps_ordered(std::int64_t nsteps, const double* mass, const double* inv_i);
+  bool pairs_local_to_threads(double share) const;
+  bool pairs_near_in_index() const;
 };
 
 }  // namespace floejam::dem

@@ -179,7 +179,8 @@ void SizeClassGrid::build(const double* pos, const double* radius, std::int64_t 
     const int ci = classes.of_body[i];
     const V3 xi = load3(pos + 3 * i);
     const double ri = radius[i];
-    for (int cj = ci; cj < nclass; ++cj) {
+    const int cj_end = cross_from_large_ ? ci + 1 : nclass;
+    for (int cj = ci; cj < cj_end; ++cj) {
       const Grid& g = grids_[cj];
       int c0[3];
       for (int d = 0; d < 3; ++d) c0[d] = cell_coord((&xi.x)[d], g.lo[d], g.cell[d], g.n[d]);
@@ -211,6 +212,105 @@ void SizeClassGrid::build(const double* pos, const double* radius, std::int64_t 
     }
   };
 
+  // Pairs between classes from the larger body's side (cross_from_large_): body J of class cj
+  // scans the cells of each smaller class ci's grid within ri_max + rJ + skin of it (every body
+  // i of ci within reach of J is in them), tests each body of those cells as visit() would test
+  // J from i (d = x_i - x_J, the same cut), and records (i, J) with the place visit() would give
+  // J among i's partners: class cj, then the stencil cell of J around i's cell in grid cj (z, y,
+  // x order), then J's index. Sorting each owner's records by that key gives the same list as
+  // visit() over classes cj > ci.
+  struct Cross {
+    std::int32_t owner, partner;
+    std::int64_t key;
+  };
+  std::vector<std::int64_t> cross_start;  // CSR over owners, records sorted by key
+  std::vector<Cross> cross;
+  if (cross_from_large_ && nclass > 1) {
+    std::vector<std::int32_t> large;
+    for (int cj = 1; cj < nclass; ++cj) large.insert(large.end(), grids_[cj].bodies.begin(), grids_[cj].bodies.end());
+    // grids_[cj].bodies is in cell order; the records of each J are sorted below, so any order of J works
+    std::vector<std::vector<Cross>> part;
+#pragma omp parallel
+    {
+#ifdef _OPENMP
+      const int tid = omp_get_thread_num(), nth = omp_get_num_threads();
+#else
+      const int tid = 0, nth = 1;
+#endif
+#pragma omp single
+      part.resize(nth);
+      std::vector<Cross>& mine = part[tid];
+      const std::int64_t nl = static_cast<std::int64_t>(large.size());
+      for (std::int64_t q = nl * tid / nth; q < nl * (tid + 1) / nth; ++q) {
+        const std::int32_t J = large[q];
+        const int cj = classes.of_body[J];
+        const V3 xJ = load3(pos + 3 * J);
+        const double rJ = radius[J];
+        const Grid& gj = grids_[cj];
+        int cJ[3];
+        for (int d = 0; d < 3; ++d) cJ[d] = cell_coord((&xJ.x)[d], gj.lo[d], gj.cell[d], gj.n[d]);
+        for (int ci = 0; ci < cj; ++ci) {
+          const Grid& g = grids_[ci];
+          const double reach = classes.upper_radius[ci] + rJ + skin;
+          int lo[3], cnt[3];
+          for (int d = 0; d < 3; ++d) {
+            const double x = (&xJ.x)[d];
+            if (box.periodic[d]) {
+              const int a = static_cast<int>(std::floor((x - reach - g.lo[d]) / g.cell[d]));
+              const int b = static_cast<int>(std::floor((x + reach - g.lo[d]) / g.cell[d]));
+              cnt[d] = std::min(b - a + 1, g.n[d]);
+              lo[d] = ((a % g.n[d]) + g.n[d]) % g.n[d];
+            } else {
+              lo[d] = cell_coord(x - reach, g.lo[d], g.cell[d], g.n[d]);
+              cnt[d] = cell_coord(x + reach, g.lo[d], g.cell[d], g.n[d]) - lo[d] + 1;
+            }
+          }
+          for (int iz = 0; iz < cnt[2]; ++iz) {
+            const int cz = (lo[2] + iz) % g.n[2];
+            for (int iy = 0; iy < cnt[1]; ++iy) {
+              const int cy = (lo[1] + iy) % g.n[1];
+              for (int ix = 0; ix < cnt[0]; ++ix) {
+                const int cx = (lo[0] + ix) % g.n[0];
+                const std::int64_t cell = (static_cast<std::int64_t>(cz) * g.n[1] + cy) * g.n[0] + cx;
+                for (std::int64_t k = g.start[cell]; k < g.start[cell + 1]; ++k) {
+                  const std::int32_t i = g.bodies[k];
+                  const V3 xi = load3(pos + 3 * i);
+                  V3 dv = xi - xJ;
+                  if (box.any()) dv = box.minimum_image(dv);
+                  const double cut = radius[i] + rJ + skin;
+                  if (!(dot(dv, dv) < cut * cut)) continue;
+                  // J's stencil cell around i's cell in grid cj
+                  int rank = 0;
+                  for (int d = 2; d >= 0; --d) {
+                    const int c0 = cell_coord((&xi.x)[d], gj.lo[d], gj.cell[d], gj.n[d]);
+                    int o = cJ[d] - c0;
+                    if (box.periodic[d]) o = ((o + gj.n[d] + 1) % gj.n[d]) - 1;
+                    rank = 3 * rank + (o + 1);
+                  }
+                  mine.push_back({i, J, (static_cast<std::int64_t>(cj) * 27 + rank) * (std::int64_t(1) << 32) + J});
+                }
+              }
+            }
+          }
+        }
+      }
+    }
+    cross_start.assign(n + 1, 0);
+    for (const auto& v : part)
+      for (const Cross& c : v) ++cross_start[c.owner + 1];
+    for (std::int64_t i = 0; i < n; ++i) cross_start[i + 1] += cross_start[i];
+    cross.resize(cross_start[n]);
+    std::vector<std::int64_t> fill(cross_start.begin(), cross_start.end() - 1);
+    for (const auto& v : part)
+      for (const Cross& c : v) cross[fill[c.owner]++] = c;
+#pragma omp parallel for schedule(dynamic, 1024)
+    for (std::int64_t i = 0; i < n; ++i)
+      if (cross_start[i + 1] - cross_start[i] > 1)
+        std::sort(cross.begin() + cross_start[i], cross.begin() + cross_start[i + 1],
+                  [](const Cross& x, const Cross& y) { return x.key < y.key; });
+  }
+  const bool has_cross = !cross_start.empty();
+
   // One visit per owner: each thread takes a contiguous range of owners and keeps their
   // partners in its own buffer; the buffers are then laid end to end in owner order, so the
   // list is the same for any number of threads.
@@ -234,6 +334,8 @@ void SizeClassGrid::build(const double* pos, const double* radius, std::int64_t 
     for (std::int64_t i = first_owner[tid]; i < first_owner[tid + 1]; ++i) {
       const std::size_t before = mine.size();
       visit(i, [&](std::int32_t j) { mine.push_back(j); });
+      if (has_cross)
+        for (std::int64_t q = cross_start[i]; q < cross_start[i + 1]; ++q) mine.push_back(cross[q].partner);
       counts_[i + 1] = static_cast<std::int64_t>(mine.size() - before);
     }
   }

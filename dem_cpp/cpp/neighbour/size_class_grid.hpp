@@ -32,6 +32,12 @@ class SizeClassGrid {
   // are the same either way (dem_cpp/tests/test_lean_pass.py), off checks every body of the stencil.
   void set_cell_pruning(bool on) { prune_ = on; }
   bool cell_pruning() const { return prune_; }
+  // Finding the pairs between size classes from the larger body's side (on by default): each
+  // body of a larger class scans the cells of a smaller class's grid within its reach, instead
+  // of every smaller body scanning the 27 large cells around it. The pairs, their orientation
+  // and their order are the same either way (dem_cpp/tests/test_lean_pass.py).
+  void set_cross_from_large(bool on) { cross_from_large_ = on; }
+  bool cross_from_large() const { return cross_from_large_; }
 
  private:
   struct Grid {
@@ -47,6 +53,7 @@ class SizeClassGrid {
   std::vector<std::int64_t> counts_;
   std::int64_t cells_total_ = 0;
   bool prune_ = true;
+  bool cross_from_large_ = true;
 };
 
 }  // namespace floejam::dem
