@@ -899,7 +899,8 @@ void Engine::rebuild_neighbours_ordered() {
   old_b.swap(order_b_);
   old_hist.swap(ord_hist_);
   old_touch.swap(ord_touch_);
-  grid_.build(bodies_.pos.data(), bodies_.radius.data(), n, classes_, box_, cfg_.skin_m, &pairs_);
+  // the list's own history, flags and slots are written back from the laid-out ones at the end
+  grid_.build(bodies_.pos.data(), bodies_.radius.data(), n, classes_, box_, cfg_.skin_m, &pairs_, false);
   build_ordered_pairs();
   const std::int64_t np = pairs_.size();
   ord_hist_.assign(static_cast<std::size_t>(kHistoryWidth) * np, 0.0);

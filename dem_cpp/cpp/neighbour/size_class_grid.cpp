@@ -55,7 +55,7 @@ inline int cell_coord(double x, double lo, double h, int n) {
 
 void SizeClassGrid::build(const double* pos, const double* radius, std::int64_t n,
                           const SizeClasses& classes, const PeriodicBox& box, double skin,
-                          PairList* out) {
+                          PairList* out, bool zero_state) {
   const int nclass = static_cast<int>(classes.upper_radius.size());
   // Extent of the bodies in the open directions.
   double bmin[3], bmax[3];
@@ -105,15 +105,16 @@ void SizeClassGrid::build(const double* pos, const double* radius, std::int64_t 
   }
   // Counting sort of each class's bodies by cell (stable in body index).
   std::vector<std::int64_t> cell_of(n);
+#pragma omp parallel for schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
-    Grid& g = grids_[classes.of_body[i]];
+    const Grid& g = grids_[classes.of_body[i]];
     const double* x = pos + 3 * i;
     const std::int64_t cx = cell_coord(x[0], g.lo[0], g.cell[0], g.n[0]);
     const std::int64_t cy = cell_coord(x[1], g.lo[1], g.cell[1], g.n[1]);
     const std::int64_t cz = cell_coord(x[2], g.lo[2], g.cell[2], g.n[2]);
     cell_of[i] = (cz * g.n[1] + cy) * g.n[0] + cx;
-    ++g.start[cell_of[i] + 1];
   }
+  for (std::int64_t i = 0; i < n; ++i) ++grids_[classes.of_body[i]].start[cell_of[i] + 1];
   for (auto& g : grids_) {
     std::partial_sum(g.start.begin(), g.start.end(), g.start.begin());
     g.bodies.resize(g.start.back());
@@ -132,6 +133,7 @@ void SizeClassGrid::build(const double* pos, const double* radius, std::int64_t 
     const std::int64_t ncell = static_cast<std::int64_t>(g.start.size()) - 1;
     g.reach_box.assign(6 * ncell, 0.0);
     g.reach_r.assign(ncell, 0.0);
+#pragma omp parallel for schedule(static, 1024)
     for (std::int64_t c = 0; c < ncell; ++c) {
       if (!prune_ || g.start[c + 1] - g.start[c] < 2) continue;  // such cells are checked body by body
       double lo[3], hi[3], rm = 0.0;
@@ -352,9 +354,15 @@ void SizeClassGrid::build(const double* pos, const double* radius, std::int64_t 
     for (std::int64_t i = first_owner[t]; i < first_owner[t + 1]; ++i)
       for (std::int64_t q = out->owner_start[i]; q < out->owner_start[i + 1]; ++q) out->a[q] = static_cast<std::int32_t>(i);
   }
-  out->history.assign(np * kHistoryWidth, 0.0);
-  out->touching.assign(np, 0);
-  out->slot.assign(np * kSlotWidth, 0.0);
+  if (zero_state) {
+    out->history.assign(np * kHistoryWidth, 0.0);
+    out->touching.assign(np, 0);
+    out->slot.assign(np * kSlotWidth, 0.0);
+  } else {
+    out->history.resize(np * kHistoryWidth);
+    out->touching.resize(np);
+    out->slot.resize(np * kSlotWidth);
+  }
   out->build_partner_index(n);
 }
 

@@ -25,8 +25,10 @@ class SizeClassGrid {
  public:
   // Rebuilds `out` (pairs, empty history and slots) from positions. Positions must already be
   // wrapped into the periodic box. Throws std::invalid_argument if a periodic box is too short.
+  // With zero_state false the history, touching flags and slots are only sized, not zeroed (for
+  // a caller that writes all of them).
   void build(const double* pos, const double* radius, std::int64_t n, const SizeClasses& classes,
-             const PeriodicBox& box, double skin, PairList* out);
+             const PeriodicBox& box, double skin, PairList* out, bool zero_state = true);
   std::int64_t cells_total() const { return cells_total_; }
   // Passing over cells none of whose bodies can be within reach (on by default); the pairs found
   // are the same either way (dem_cpp/tests/test_lean_pass.py), off checks every body of the stencil.
