@@ -277,3 +277,13 @@ def test_cross_class_pairs_from_the_large_side_give_the_same_list(planar):
         snaps.append(eng.snapshot())
     assert pairs[0] == pairs[1] and pairs[0] > 400
     assert snaps[0] == snaps[1]
+
+
+def test_laid_out_steps_are_bitwise_the_same_for_1_and_2_threads():
+    snaps = []
+    for threads in (1, 2):
+        eng = raft("lammps_verlet", True, n_side=16, threads=threads, shuffle=True)
+        eng.run(500)
+        assert eng.neighbour_stats()["spatial_layouts"] == 1
+        snaps.append(eng.snapshot())
+    assert snaps[0] == snaps[1]
