@@ -10,6 +10,14 @@ import floejam.dem as dem
 LAW = {"kn": 1e7, "kt": 2.0 / 7.0 * 1e7, "gamma_n": 80.0, "mu": 0.5}
 
 
+def three_classes(rng, n):
+    """Radii of three size classes: 1.4 m, six of 3.5 m and two of 8 m."""
+    r = np.full(n, 1.4)
+    r[rng.choice(n, size=6, replace=False)] = 3.5
+    r[rng.choice(n, size=2, replace=False)] = 8.0
+    return r
+
+
 def raft(integrator, planar, n_side=12, seed=3, gravity=(0.0, 0.0, 0.0), fixed_every=0, radii=None, threads=1,
          shuffle=False):
     """A jostling raft of spheres packed closer than touching, in a periodic box; with `shuffle`
@@ -178,15 +186,9 @@ def test_lean_pass_applies_only_to_spheres_without_walls():
 def test_grid_cell_pruning_finds_the_same_pairs(planar):
     # three size classes (radii 1.4, 3.5 and 8 m), so the small bodies look into the grids of the large
     # ones, where most cells are out of reach; the whole state after several rebuilds is the same
-    def radii(rng, n):
-        r = np.full(n, 1.4)
-        r[rng.choice(n, size=6, replace=False)] = 3.5
-        r[rng.choice(n, size=2, replace=False)] = 8.0
-        return r
-
     snaps, pairs = [], []
     for prune in (True, False):
-        eng = raft("lammps_verlet", planar, n_side=20, radii=radii, threads=2)
+        eng = raft("lammps_verlet", planar, n_side=20, radii=three_classes, threads=2)
         eng.grid_cell_pruning = prune
         eng.run(300)
         st = eng.neighbour_stats()
@@ -204,14 +206,8 @@ def test_spatial_order_gives_bitwise_the_same_state(integrator, planar, threads)
     # bodies stored in random order, so the lean path lays them out; three size classes; in 3D
     # with gravity, fixed bodies and orientations tracked; runs of several lengths, one longer
     # than the 1000 steps after which the layout is made again in the middle of a run
-    def radii(rng, n):
-        r = np.full(n, 1.4)
-        r[rng.choice(n, size=6, replace=False)] = 3.5
-        r[rng.choice(n, size=2, replace=False)] = 8.0
-        return r
-
     kw = dict(gravity=(0.0, 0.0, 0.0) if planar else (0.0, 0.0, -9.81), fixed_every=0 if planar else 11,
-              radii=radii, threads=threads, shuffle=True, n_side=20)
+              radii=three_classes, threads=threads, shuffle=True, n_side=20)
     snaps, stats = [], []
     for order in (True, False):
         eng = raft(integrator, planar, **kw)
@@ -259,15 +255,9 @@ def test_thread_affinity_modes_give_bitwise_the_same_state(shuffle):
 def test_cross_class_pairs_from_the_large_side_give_the_same_list(planar):
     # three size classes; the pair list (pairs, orientation, order) decides the state bitwise, so
     # equal snapshots after several rebuilds mean equal lists
-    def radii(rng, n):
-        r = np.full(n, 1.4)
-        r[rng.choice(n, size=6, replace=False)] = 3.5
-        r[rng.choice(n, size=2, replace=False)] = 8.0
-        return r
-
     snaps, pairs = [], []
     for cross in (True, False):
-        eng = raft("lammps_verlet", planar, n_side=20, radii=radii, threads=2, shuffle=True)
+        eng = raft("lammps_verlet", planar, n_side=20, radii=three_classes, threads=2, shuffle=True)
         eng.cross_class_from_large = cross
         assert eng.cross_class_from_large == cross
         eng.run(300)

@@ -17,6 +17,7 @@
 
 #include "contact/hooke_history_lammps.hpp"
 #include "engine/engine.hpp"
+#include "util/team.hpp"
 #include "integrators/rotation.hpp"
 
 #ifdef _OPENMP
@@ -289,11 +290,8 @@ __attribute__((flatten)) std::int64_t lean_steps_region(const LeanArrays& a, std
   double md_out = 0.0;
 #pragma omp parallel
   {
-#ifdef _OPENMP
-    const int tid = omp_get_thread_num(), nth = omp_get_num_threads();
-#else
-    const int tid = 0, nth = 1;
-#endif
+    const TeamPlace place = team_place();
+    const int tid = place.tid, nth = place.nth;
     const LeanArrays la = a;  // a private copy: its pointers stay in registers
     // the pair loop's angular velocities: with the LAMMPS order those the body loop would have
     // stored (ii * L of a moving sphere; a fixed body's stays as it was set); the splitting
@@ -398,11 +396,8 @@ __attribute__((flatten)) std::int64_t lean_sweep_region(const LeanArrays& a, std
   double md_out = 0.0;
 #pragma omp parallel
   {
-#ifdef _OPENMP
-    const int tid = omp_get_thread_num(), nth = omp_get_num_threads();
-#else
-    const int tid = 0, nth = 1;
-#endif
+    const TeamPlace place = team_place();
+    const int tid = place.tid, nth = place.nth;
     const LeanArrays la = a;  // a private copy: its pointers stay in registers
     const SpinFromAngMom spin{la.angm, la.ii, la.ii_stride, la.fixed, bt.omega};
     std::int64_t done = 0;
@@ -640,11 +635,8 @@ __attribute__((flatten)) std::int64_t fused_steps_region(const FusedArrays& fa, 
   int c_final = 0;
 #pragma omp parallel
   {
-#ifdef _OPENMP
-    const int tid = omp_get_thread_num(), nth = omp_get_num_threads();
-#else
-    const int tid = 0, nth = 1;
-#endif
+    const TeamPlace place = team_place();
+    const int tid = place.tid, nth = place.nth;
     const FusedArrays f = fa;  // a private copy: its pointers stay in registers
     std::int64_t done = 0;
     double md = 0.0;

@@ -7,6 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "util/team.hpp"
+
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -234,11 +236,8 @@ void SizeClassGrid::build(const double* pos, const double* radius, std::int64_t 
     std::vector<std::vector<Cross>> part;
 #pragma omp parallel
     {
-#ifdef _OPENMP
-      const int tid = omp_get_thread_num(), nth = omp_get_num_threads();
-#else
-      const int tid = 0, nth = 1;
-#endif
+      const TeamPlace place = team_place();
+      const int tid = place.tid, nth = place.nth;
 #pragma omp single
       part.resize(nth);
       std::vector<Cross>& mine = part[tid];
@@ -321,11 +320,8 @@ void SizeClassGrid::build(const double* pos, const double* radius, std::int64_t 
   std::vector<std::int64_t> first_owner;
 #pragma omp parallel
   {
-#ifdef _OPENMP
-    const int tid = omp_get_thread_num(), nth = omp_get_num_threads();
-#else
-    const int tid = 0, nth = 1;
-#endif
+    const TeamPlace place = team_place();
+    const int tid = place.tid, nth = place.nth;
 #pragma omp single
     {
       found.resize(nth);
