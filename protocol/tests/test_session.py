@@ -159,6 +159,12 @@ def test_query_and_reply(pair):
         query.reply(query.key_expr, encode(sample_message("status", run_id="session-test")))
         query.drop()
 
+    # The queryable's declaration reaches the hub's routing asynchronously; a query sent before
+    # it arrives finds no queryable and ends without a reply (the nodes announce themselves by a
+    # liveliness token only after declaring theirs). Wait until a querier on the key matches.
+    probe = Requester(hub, key, TIMEOUT_S)
+    probe.wait_ready(TIMEOUT_S)
+    probe.undeclare()
     t = threading.Thread(target=answer)
     t.start()
     reply = request(hub, key, encode(sample_message("shutdown", run_id="session-test")), TIMEOUT_S)
