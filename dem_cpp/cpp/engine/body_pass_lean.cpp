@@ -969,13 +969,7 @@ void Engine::lean_steps_ordered(std::int64_t nsteps, const double* mass, const d
       need_affinity = true;
     }
     if (need_affinity && affinity_mode_ == 0) {
-      // pairs local to thread ranges in the laid-out numbering
-      const int nth = threads();
-      const std::int64_t np = pairs_.size();
-      std::int64_t local = 0;
-      for (std::int64_t k = 0; k < np; ++k)
-        local += (static_cast<std::int64_t>(order_a_[k]) * nth / n) == (static_cast<std::int64_t>(order_b_[k]) * nth / n);
-      affine = nth <= 1 || static_cast<double>(local) >= 0.9 * static_cast<double>(np);
+      affine = pairs_local_to_threads(order_a_.data(), order_b_.data(), 0.9);  // laid-out numbering
       need_affinity = false;
     }
     PairBatch bt;
@@ -1025,13 +1019,18 @@ void Engine::lean_steps_ordered(std::int64_t nsteps, const double* mass, const d
     FLOEJAM_LEAN_DISPATCH(FLOEJAM_LEAN_REGION);
 #undef FLOEJAM_LEAN_REGION
     s += done;
-    for (std::int64_t k = 0; k < done; ++k) {
-      ++step_;
-      time_s_ += dt_;
-    }
+    count_steps(done);
     if (drifted) max_disp_sq_ = md;
   }
   bring_back();
+}
+
+void Engine::count_steps(std::int64_t done) {
+  // one addition of dt per step, as a run of single steps advances the clock
+  for (std::int64_t k = 0; k < done; ++k) {
+    ++step_;
+    time_s_ += dt_;
+  }
 }
 
 bool Engine::pairs_near_in_index() const {
@@ -1044,15 +1043,16 @@ bool Engine::pairs_near_in_index() const {
   return static_cast<double>(count) >= 0.9 * static_cast<double>(np);
 }
 
-bool Engine::pairs_local_to_threads(double share) const {
+bool Engine::pairs_local_to_threads(const std::int32_t* a, const std::int32_t* b, double share) const {
   // the owner ranges an even split by owners gives (the region splits by work, close to this
-  // on a uniform raft); a pair is local when both its bodies are in one range
+  // on a uniform raft); a pair (a[k], b[k]) of the current list is local when both its bodies
+  // are in one range
   const int nth = threads();
   const std::int64_t n = bodies_.size(), np = pairs_.size();
   if (nth <= 1 || np == 0) return true;
   std::int64_t local = 0;
   for (std::int64_t k = 0; k < np; ++k)
-    local += (static_cast<std::int64_t>(pairs_.a[k]) * nth / n) == (static_cast<std::int64_t>(pairs_.b[k]) * nth / n);
+    local += (static_cast<std::int64_t>(a[k]) * nth / n) == (static_cast<std::int64_t>(b[k]) * nth / n);
   return static_cast<double>(local) >= share * static_cast<double>(np);
 }
 
@@ -1094,7 +1094,7 @@ void Engine::lean_steps(std::int64_t nsteps) {
       need_affinity = true;
     }
     if (need_affinity && affinity_mode_ == 0) {
-      affine = pairs_local_to_threads(0.9);
+      affine = pairs_local_to_threads(pairs_.a.data(), pairs_.b.data(), 0.9);
       need_affinity = false;
     }
     // the batch compute_pair_forces would hand the law (history updated)
@@ -1185,10 +1185,7 @@ void Engine::lean_steps(std::int64_t nsteps) {
       }
     }
     s += done;
-    for (std::int64_t k = 0; k < done; ++k) {
-      ++step_;
-      time_s_ += dt_;
-    }
+    count_steps(done);
     if (drifted) max_disp_sq_ = md;  // as the general pass leaves it after each drift
   }
 }

@@ -309,7 +309,8 @@ class Engine {
   void ordered_pairs(bool in);
   void rebuild_neighbours_ordered();
   void lean_steps_ordered(std::int64_t nsteps, const double* mass, const double* inv_i);
-  bool pairs_local_to_threads(double share) const;
+  bool pairs_local_to_threads(const std::int32_t* a, const std::int32_t* b, double share) const;
+  void count_steps(std::int64_t done);  // the step counter and clock after `done` lean steps
   bool pairs_near_in_index() const;
 };
 
