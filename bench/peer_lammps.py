@@ -107,7 +107,8 @@ def floejam_worker(argv: list[str]) -> None:
     two_d = CASES[case][3]
     data = dem.read_lammps_data(data_path)
     if case.endswith("_disks"):
-        disk_worker(dem, data, threads, nwarm, nrun, argv[7] == "on" if len(argv) > 7 else True)
+        disk_worker(dem, data, threads, nwarm, nrun, argv[7] == "on" if len(argv) > 7 else True,
+                    argv[8] == "on" if len(argv) > 8 else True)
         return
     kw = dict(dt_s=DT, law_params=LAW, periodic=(True, True, False), planar=two_d, threads=threads,
               integrator="lammps_verlet", skin_m=0.3)
@@ -143,11 +144,12 @@ def floejam_worker(argv: list[str]) -> None:
                       "load": os.getloadavg()[0]}))
 
 
-def disk_worker(dem, data, threads: int, nwarm: int, nrun: int, phases: bool) -> None:
+def disk_worker(dem, data, threads: int, nwarm: int, nrun: int, phases: bool, fast_path: bool = True) -> None:
     d = data.diameters_m
     r2 = d / 6.0
     r1 = 0.5 * d - r2
-    eng = dem.Engine(dt_s=1e-6, contact_law="seed/hopkins_daly", law_params=SEED_LAW, integrator="splitting",
+    law = dict(SEED_LAW, fast_path=1.0 if fast_path else 0.0)
+    eng = dem.Engine(dt_s=1e-6, contact_law="seed/hopkins_daly", law_params=law, integrator="splitting",
                      planar=False, periodic=(True, True, False), box_lo=data.box_lo, box_hi=data.box_hi,
                      gravity=(0.0, 0.0, 0.0), skin_m=0.3, threads=threads)
     eng.add_floes(data.ids, data.positions_m, core_radius_m=r1, dilation_m=r2,
@@ -197,7 +199,8 @@ def omp_env(threads: int, policy: str) -> dict:
 def run_floejam(args, case: str, threads: int, work: Path) -> dict:
     env = omp_env(threads, args.wait_policy)
     out = subprocess.run([sys.executable, __file__, "--worker", case, str(threads), str(work / CASES[case][1]),
-                          str(args.nwarm), str(args.nrun), args.orientation, args.fused, args.phase_times],
+                          str(args.nwarm), str(args.nrun), args.orientation, args.fused, args.phase_times,
+                          args.fast_path],
                          env=env, check=True, capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -235,6 +238,10 @@ def main() -> int:
     p.add_argument("--phase-times", choices=["off", "on"], default="on",
                    help="disk cases: after the timed run, 1000 more steps with the engine's phase timers on "
                         "for the time shares (contact geometry among them)")
+    p.add_argument("--fast-path", choices=["off", "on"], default="on",
+                   help="disk cases: the seed law's closed-form distance for two nearly horizontal floes "
+                        "within its proven error bound (on: the scenarios' default, "
+                        "contact.horizontal_fast_path; off: the general method for every pair)")
     p.add_argument("--json", action="store_true", help="one JSON object per case and thread count")
     args = p.parse_args()
     if not (Path(args.lammps_venv) / "bin" / "lmp").exists():
@@ -303,7 +310,7 @@ def main() -> int:
                 f0 = r["floejam"][0]
                 rec.update({
                     "floejam_shape": "dilated disk, same plan diameter as the sphere, d/h = 3 (R1 = d/3, R2 = d/6)",
-                    "floejam_law": {"name": "seed/hopkins_daly", **SEED_LAW},
+                    "floejam_law": {"name": "seed/hopkins_daly", **SEED_LAW, "fast_path": args.fast_path == "on"},
                     "floejam_dt_s": f0["dt_s"], "lammps_dt_s": DT,
                     "floejam_cpu_s_all": [x["cpu_s"] for x in r["floejam"]],
                     "lammps_cpu_s_all": [x["cpu_s"] for x in r["lammps"]],

@@ -58,6 +58,7 @@ add_library(floejam_dem_engine STATIC
   cpp/engine/flow_field.cpp
   cpp/engine/fluid_step.cpp
   cpp/engine/body_pass_lean.cpp
+  cpp/engine/body_pass_floes.cpp
   cpp/engine/remove_floes.cpp
   cpp/engine/build_info.cpp
   cpp/snapshot/engine_snapshot.cpp

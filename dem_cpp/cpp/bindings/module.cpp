@@ -416,6 +416,10 @@ PYBIND11_MODULE(_core, m) {
                     "Splitting integrator: turn axisymmetric bodies (floes) by the closed-form torque-free "
                     "symmetric top instead of the five-rotation splitting (default True). Results differ by "
                     "the splitting's error; a run option, not part of a snapshot (a restore keeps it).")
+      .def_property("floe_pass", &fd::Engine::floe_pass, &fd::Engine::set_floe_pass,
+                    "Splitting integrator in 3D without walls or fluid: the steps of a run take a body pass "
+                    "specialised to them (default True). Bitwise the same results; a run option, not part "
+                    "of a snapshot.")
       .def_property("phase_timing", &fd::Engine::phase_timing, &fd::Engine::set_phase_timing,
                     "Accumulate the wall time of each phase of run() (default False; off it costs a flag test "
                     "per call). A run option, not part of a snapshot. See phase_times().")

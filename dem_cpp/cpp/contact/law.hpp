@@ -63,6 +63,10 @@ struct PairBatch {
   // Phase timers (engine/phase_times.hpp): when not null, a shape-aware law adds the wall time
   // of its contact-geometry kernels to geometry_time[kPhaseLine * thread + 1].
   double* geometry_time = nullptr;
+  // When not null (the seed law's pair loop, feeding the floe pass): set to 1 for both bodies of
+  // every pair touching after this loop (relaxed atomic stores; the floe pass clears a body's
+  // flag when it sums its pairs, so a body in no contact is skipped).
+  std::uint8_t* in_contact = nullptr;
 };
 
 // One body against a fixed plane (a partner of infinite mass, zero radius, at rest).

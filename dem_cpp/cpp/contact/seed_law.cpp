@@ -108,21 +108,31 @@ void SeedLaw::compute_pairs(const PairBatch& bt) const {
   const bool periodic = bt.box.any();
   geometry::FloeFloeOptions gopt;
   gopt.fast_path = p.fast_path;
+  // what the test of every listed pair reads, in locals: most pairs end at the bounding-sphere
+  // test, and read through bt the compiler reloads each pointer after every store
+  const std::int32_t* const pa = bt.a;
+  const std::int32_t* const pb = bt.b;
+  const double* const pos = bt.pos;
+  const double* const radius = bt.radius;
+  std::uint8_t* const touching = bt.touching;
+  double* const pair_state = bt.pair_state;
+  const PeriodicBox box = bt.box;
+  const std::int64_t n_pairs = bt.n_pairs;
 #pragma omp parallel for schedule(dynamic, 256)
-  for (std::int64_t k = 0; k < bt.n_pairs; ++k) {
-    const int i = bt.a[k], j = bt.b[k];
-    V3 del = load3(bt.pos + 3 * i) - load3(bt.pos + 3 * j);
-    if (periodic) del = bt.box.minimum_image(del);
-    double* st = bt.pair_state + kSeedPairWidth * k;
-    const double radsum = bt.radius[i] + bt.radius[j];
+  for (std::int64_t k = 0; k < n_pairs; ++k) {
+    const int i = pa[k], j = pb[k];
+    V3 del = load3(pos + 3 * i) - load3(pos + 3 * j);
+    if (periodic) del = box.minimum_image(del);
+    double* st = pair_state + kSeedPairWidth * k;
+    const double radsum = radius[i] + radius[j];
     if (dot(del, del) >= radsum * radsum) {  // bounding spheres apart
-      if (bt.touching[k]) {
-        bt.touching[k] = 0;
+      if (touching[k]) {
+        touching[k] = 0;
         clear_state(st);
       }
       continue;
     }
-    const V3 xa = load3(bt.pos + 3 * i);
+    const V3 xa = load3(pos + 3 * i);
     const V3 xb = xa - del;  // b's image nearest to a
     const double R1a = bt.core_radius[i], R1b = bt.core_radius[j];
     const double R2a = bt.dilation[i], R2b = bt.dilation[j];
@@ -241,6 +251,11 @@ void SeedLaw::compute_pairs(const PairBatch& bt) const {
     st[5] = e_t;
     st[6] = max_overlap;
     bt.touching[k] = any ? 1 : 0;
+    if (any && bt.in_contact != nullptr) {
+      // the bodies of a pair may be flagged by several threads at once
+      __atomic_store_n(bt.in_contact + i, std::uint8_t{1}, __ATOMIC_RELAXED);
+      __atomic_store_n(bt.in_contact + j, std::uint8_t{1}, __ATOMIC_RELAXED);
+    }
     double* s = bt.slot + kSlotWidth * k;
     s[0] = F.x; s[1] = F.y; s[2] = F.z;
     s[3] = Ta.x; s[4] = Ta.y; s[5] = Ta.z;

@@ -8,6 +8,7 @@
 
 #include "bodies/mass_properties.hpp"
 #include "contact/registry.hpp"
+#include "contact/seed_law.hpp"
 #include "integrators/rotation.hpp"
 
 #ifdef _OPENMP
@@ -45,6 +46,7 @@ Engine::Engine(const EngineConfig& cfg) : cfg_(cfg) { init_from_config(); }
 
 void Engine::init_from_config() {
   law_ = make_contact_law(cfg_.contact_law, cfg_.law_params);
+  seed_law_ = dynamic_cast<const SeedLaw*>(law_.get()) != nullptr;
   const auto& names = integrator_names();
   if (cfg_.integrator == names[0]) kind_ = IntegratorKind::Splitting;
   else if (cfg_.integrator == names[1]) kind_ = IntegratorKind::LammpsVerlet;
@@ -400,6 +402,15 @@ void Engine::compute_pair_forces(bool update_history) {
   bt.dilation = bodies_.dilation.data();
   bt.pair_state = pair_state_.data();
   bt.geometry_time = thread_lines(team);
+  if (floe_pass_enabled_ && seed_law_) {
+    // the floe pass skips the gather of bodies with no touching pair; a flag left set by a
+    // pass that did not read it only makes the next one gather (the sum is the same)
+    if (contact_flag_.size() != static_cast<std::size_t>(bodies_.size())) contact_flag_.assign(bodies_.size(), 1);
+    bt.in_contact = contact_flag_.data();
+    contact_flags_valid_ = true;
+  } else {
+    contact_flags_valid_ = false;
+  }
   law_->compute_pairs(bt);
   compute_structure_forces(update_history);
   if (timing_active_) {
@@ -447,6 +458,10 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
     lean_body_pass(gather, kick_end, kick_drift);
     return;
   }
+  if (floe_pass_applies(gather, update_history, kick_end, kick_drift)) {
+    run_floe_pass();  // body_pass_floes.cpp: the same operations, specialised
+    return;
+  }
   const std::int64_t n = bodies_.size();
   const double dt = dt_, dtf = 0.5 * dt_;
   const bool planar = cfg_.planar;
@@ -490,10 +505,22 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
   const PairView pair_view{pairs_.a.data(), pairs_.b.data(), touch, ostart, pstart, ppair};
   const double t_eval = kick_end ? time_s_ + dt_ : time_s_;  // the time level of the forces gathered
   double* acc = timing_active_ && !thread_acc_.empty() ? thread_acc_.data() : nullptr;  // phase timers
+  // Under the splitting integrator a step's contacts, walls, structures and fluid loads read the
+  // evaluation velocities (vel_eval_, omega_eval_), never the half-step omega; within a run a
+  // pass that drifts on to a next step can leave omega for the pass that ends the run (which
+  // always refreshes it), the same values as refreshing it every step.
+  // Likewise the gathered force and torque: such a pass uses them itself and the next pass
+  // gathers them again, so only the pass that ends the run stores them.
+  const bool skip_omega = sync_eval && kick_drift && kick_end && !fluid_extras;
+  const bool store_ft = !(skip_omega && gather);
+  const bool g_zero = g.x == 0.0 && g.y == 0.0 && g.z == 0.0;  // m g is then +0, added without reading m
 #pragma omp parallel for schedule(static) reduction(max : maxd)
   for (std::int64_t i = 0; i < n; ++i) {
-    V3 F = load3(frc + 3 * i), T = load3(trq + 3 * i);
-    if (gather) {
+    V3 F, T;
+    if (!gather) {
+      F = load3(frc + 3 * i);
+      T = load3(trq + 3 * i);
+    } else {
       F = {0.0, 0.0, 0.0};
       T = {0.0, 0.0, 0.0};
       for (std::int64_t k = ostart[i]; k < ostart[i + 1]; ++k) {
@@ -544,13 +571,15 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
           fluid_.add_floe_load(i, bodies_, vel_e, om_e, t_eval, pair_view, &F, &T);
         }
       }
-      if (!fixed[i]) F = F + bodies_.mass[i] * g;
+      if (!fixed[i]) F = F + (g_zero ? V3{} : bodies_.mass[i] * g);
       if (planar) {
         F.z = 0.0;
         T.x = T.y = 0.0;
       }
-      store3(frc + 3 * i, F);
-      store3(trq + 3 * i, T);
+      if (store_ft) {
+        store3(frc + 3 * i, F);
+        store3(trq + 3 * i, T);
+      }
     }
     if (fixed[i]) {
       if (sync && kick_drift) {
@@ -596,9 +625,9 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
         }
         q = qrenormalised(qmul(rotation_quat(dt * load3(w)), q));
       } else {
-        const double* I = bodies_.inertia.row(i);
-        q = (axisym_exact_ && I[0] == I[1]) ? free_rotation_axisymmetric(q, load3(L), inv_inertia + 3 * i, dt)
-                                            : free_rotation(q, load3(L), I, false, dt);
+        const double* ii = inv_inertia + 3 * i;
+        q = (axisym_exact_ && ii[0] == ii[1]) ? free_rotation_axisymmetric(q, load3(L), ii, dt)
+                                              : free_rotation(q, load3(L), bodies_.inertia.row(i), false, dt);
       }
       store4(quat + 4 * i, q);
       if (sync) {
@@ -622,6 +651,7 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
       const double dx = x[0] - xb[3 * i], dy = x[1] - xb[3 * i + 1], dz = x[2] - xb[3 * i + 2];
       maxd = std::max(maxd, dx * dx + dy * dy + dz * dz);
     }
+    if (skip_omega) continue;
     if (iso[i]) {
       const double ii = inv_inertia[3 * i];
       w[0] = ii * L[0]; w[1] = ii * L[1]; w[2] = ii * L[2];

@@ -178,6 +178,11 @@ class Engine {
   //   same results only with the same setting.
   void set_exact_axisymmetric_rotation(bool on) { axisym_exact_ = on; }
   bool exact_axisymmetric_rotation() const { return axisym_exact_; }
+  // floe_pass - the pass of each step of a run under the splitting integrator, in 3D, without
+  //   walls or fluid, by a loop specialised to it (body_pass_floes.cpp) instead of the general
+  //   body pass (default on); bitwise the same results.
+  void set_floe_pass(bool on) { floe_pass_enabled_ = on; }
+  bool floe_pass() const { return floe_pass_enabled_; }
   // Phase timers (engine/phase_times.hpp), a run option like the ones above: when on, run()
   // adds the wall time of each phase to phase_times() until reset_phase_times().
   void set_phase_timing(bool on) { timing_ = on; }
@@ -209,6 +214,10 @@ class Engine {
   void evaluate_forces(bool update_history);
   void compute_pair_forces(bool update_history);
   void body_pass(bool gather, bool update_history, bool kick_end, bool kick_drift);
+  bool floe_pass_applies(bool gather, bool update_history, bool kick_end, bool kick_drift) const;
+  void run_floe_pass();
+  template <bool kStructures>
+  double floe_pass_loop();
   void refresh_rotation_kinds();
   void rebuild_neighbours();
   void carry_pair_state(const PairList& old);
@@ -266,6 +275,12 @@ class Engine {
   bool lean_applies_ = false;  // every body a sphere and no walls; refreshed with rot_iso_
   // phase timers (engine/phase_times.hpp)
   bool axisym_exact_ = true;
+  bool floe_pass_enabled_ = true;
+  // per body: 1 when a pair of it touched in the last pair loop (the seed law sets it, the floe
+  // pass reads and clears it); valid when the last pair loop was given it
+  std::vector<std::uint8_t> contact_flag_;
+  bool contact_flags_valid_ = false;
+  bool seed_law_ = false;  // law_ is the seed law (set with law_)
   bool timing_ = false;
   bool timing_active_ = false;  // timing_ while run() runs
   PhaseTimes phase_;

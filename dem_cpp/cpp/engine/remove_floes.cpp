@@ -102,6 +102,7 @@ std::int64_t Engine::remove_floes(std::int64_t n, const std::int64_t* ids) {
   compact_rows(vel_eval_, n_old, kept);
   compact_rows(omega_eval_, n_old, kept);
   compact_rows(rot_iso_, n_old, kept);
+  contact_flag_.clear();  // set again (all 1) by the next pair loop
   compact_rows(pos_at_build_, n_old, kept);
 
   // pairs: drop those with a removed floe, renumber the others (the owner order is kept, so

@@ -59,15 +59,42 @@ inline Quat rotation_quat(V3 phi) {
   }
   return {c, s * phi.x, s * phi.y, s * phi.z};
 }
+// rotation_quat({0, 0, angle}) without the products of the zero components
+inline Quat rotation_quat_z(double angle) {
+  const double h2 = 0.25 * (angle * angle);
+  double c, s;
+  if (h2 < 1e-6) {
+    constexpr double k2 = 1.0 / 2.0, k24 = 1.0 / 24.0, k720 = 1.0 / 720.0;
+    constexpr double k6 = 1.0 / 6.0, k120 = 1.0 / 120.0, k5040 = 1.0 / 5040.0;
+    c = 1.0 - h2 * (k2 - h2 * (k24 - h2 * k720));
+    s = 0.5 * (1.0 - h2 * (k6 - h2 * (k120 - h2 * k5040)));
+  } else {
+    const double a = std::sqrt(angle * angle);  // as rotation_quat: sqrt of the rounded square
+    c = std::cos(0.5 * a);
+    s = std::sin(0.5 * a) / a;
+  }
+  return {c, 0.0, 0.0, s * angle};
+}
 // q <- r_z(angle) q for a rotation about the space z axis (planar mode): the same product as
 // qmul(rotation_quat({0, 0, angle}), q) with the zero terms left out.
 inline Quat rotate_about_z(const Quat& q, double angle) {
   const Quat r = rotation_quat(V3{0.0, 0.0, angle});
   return {r.w * q.w - r.z * q.z, r.w * q.x - r.z * q.y, r.w * q.y + r.z * q.x, r.w * q.z + r.z * q.w};
 }
-// omega_space = R I^-1 R^T L
+// The body z axis in space, R(q) e_z (the same arithmetic as rotate(q, {0, 0, 1})).
+inline V3 body_z_axis(const Quat& q) {
+  return {2.0 * (q.w * q.y + q.x * q.z), 2.0 * (q.y * q.z - q.w * q.x), -2.0 * (q.x * q.x + q.y * q.y) + 1.0};
+}
+// omega_space = R I^-1 R^T L. For an axisymmetric body (1/I1 = 1/I2 about the body x and y
+// axes: every floe) R diag(1/I1, 1/I1, 1/I3) R^T = (1/I1) 1 + (1/I3 - 1/I1) a a^T with a the
+// body z axis in space, so omega = L / I1 + (1/I3 - 1/I1) (a . L) a: the same matrix product in
+// a third of the arithmetic of the two rotations.
 inline V3 angular_velocity(const Quat& q, V3 L, const double* inv_inertia, bool isotropic) {
   if (isotropic) return inv_inertia[0] * L;
+  if (inv_inertia[0] == inv_inertia[1]) {
+    const V3 a = body_z_axis(q);
+    return inv_inertia[0] * L + ((inv_inertia[2] - inv_inertia[0]) * dot(a, L)) * a;
+  }
   V3 lb = rotate_inv(q, L);
   lb = {lb.x * inv_inertia[0], lb.y * inv_inertia[1], lb.z * inv_inertia[2]};
   return rotate(q, lb);
@@ -106,10 +133,13 @@ inline Quat free_rotation(const Quat& q0, V3 L, const double* inertia, bool isot
 // fifth of its cost (two rotations instead of five in sequence). Takes the inverse inertia
 // (1 / I1, 1 / I2, 1 / I3), so the step has no division.
 inline Quat free_rotation_axisymmetric(const Quat& q0, V3 L, const double* inv_inertia, double dt) {
-  const double lbz = rotate_inv(q0, L).z;
+  const double lbz = dot(body_z_axis(q0), L);  // (R^T L)_z
   const Quat space = rotation_quat((dt * inv_inertia[0]) * L);
-  const Quat body = rotation_quat(V3{0.0, 0.0, dt * (inv_inertia[2] - inv_inertia[0]) * lbz});
-  return qrenormalised(qmul(qmul(space, q0), body));
+  const Quat body = rotation_quat_z(dt * (inv_inertia[2] - inv_inertia[0]) * lbz);
+  const Quat q = qmul(space, q0);
+  // q * body with body = (c, 0, 0, s): qmul's products with the zero parts left out
+  return qrenormalised({q.w * body.w - q.z * body.z, q.x * body.w + q.y * body.z, q.y * body.w - q.x * body.z,
+                        q.w * body.z + q.z * body.w});
 }
 
 }  // namespace floejam::dem
