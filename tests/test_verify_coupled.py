@@ -93,9 +93,10 @@ def test_a_floe_that_cannot_float_is_refused():
 # so a change that makes one pass shows here and the mark must go.
 KNOWN_FAILING = {
     "coupled.spinup_quiet": "within 2 cm of the direct steady solution through the 300 s ramp "
-                            "(1.0 cm) and SETTLED (0.65 cm), 3.6 cm in the minute after the "
-                            "release, where the ice moves and the steady reference treats it "
-                            "as still",
+                            "(1.0 cm) and SETTLED (0.65 cm), 3.2 cm in the minute after the "
+                            "release against the steady state for the moving ice (3.6 cm "
+                            "against ice at rest): the flow's unsteady response to the floes' "
+                            "acceleration, which no steady reference holds",
 }
 
 

@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -354,3 +356,35 @@ def test_weight_displacement_equals_submerged_at_the_equilibrium_draft():
 def test_bad_ice_displacement():
     with pytest.raises(ConfigError, match="ice_displacement = 'volume', expected one of"):
         _model(dict(FLOOD, ice_displacement="volume"))
+
+
+def test_steady_solve_with_moving_ice_carries_its_displaced_water():
+    # The steady state for moving ice (the reference of coupled.spinup_quiet): with the stage
+    # steady, the water the floes displace travels with them, so Q + A_d U_i is the same at every
+    # section (continuity), Q dips under the ice by A_d U_i, and held ice gives the ordinary steady
+    # state exactly.
+    ch = _covered_channel()
+    n = ch.stations_m.size
+    m = HydraulicModel(ch, dict(CFG_UNIFORM, max_step_s=1.0))
+    m.initialize(ice=_floating_layer(n))
+    sch, ice = m.scheme, m.ice
+    z0, q0 = m.z.copy(), m.q.copy()
+    z_still, q_still, _, _ = sch.newton(z0.copy(), q0.copy(), ice, m.t, 1.0, 1.0, None, None, True, "test")
+    held = sch.displaced_transport(ice)
+    assert not held.any()  # the floes are held: no transport
+    z_held, q_held, _, _ = sch.newton(z0.copy(), q0.copy(), ice, m.t, 1.0, 1.0, None, None, True, "test",
+                                      transport=held)
+    assert np.array_equal(z_held, z_still) and np.array_equal(q_held, q_still)
+    u_ice = 0.8
+    moving = replace(ice, ice_velocity_ms=np.where(ice.covered_width_m > 0, u_ice, 0.0))
+    f = sch.displaced_transport(moving)
+    # the displaced area of floating ice is its mass over the water's density (the default)
+    expect = np.where(ice.covered_width_m > 0, ice.ice_mass_per_length_kgpm / 1000.0 * u_ice, 0.0)
+    assert np.allclose(f, expect, rtol=1e-12)
+    z_mov, q_mov, _, _ = sch.newton(z0.copy(), q0.copy(), moving, m.t, 1.0, 1.0, None, None, True, "test",
+                                    transport=f)
+    assert np.allclose(q_mov + f, 150.0, rtol=0, atol=1e-6)
+    assert np.allclose(q_still, 150.0, rtol=0, atol=1e-6)
+    # less water under the ice means less friction there: the stage upstream of the ice is lower
+    assert z_mov[0] < z_still[0] - 1e-4
+    assert np.allclose(z_mov[26:], z_still[26:], atol=1e-6)  # downstream of it: the same flow

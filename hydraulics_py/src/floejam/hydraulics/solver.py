@@ -248,7 +248,13 @@ class Preissmann:
         self.bed = hyd.tables.bed_m
         self._gbsv = get_lapack_funcs("gbsv", (np.zeros(1),))
 
-    def _assemble(self, z, q, s, t_new, dt, theta, sigma, rest_c, rest_m, steady):
+    def displaced_transport(self, ice: IceState) -> np.ndarray:
+        """Volume flux of the water the moving ice displaces, per section (m3/s): the displaced
+        area (of the ice that acts on the flow) times the ice's velocity."""
+        pre = self.hyd._prepare(ice)
+        return np.where(pre["active"], pre["displaced"], 0.0) * ice.ice_velocity_ms
+
+    def _assemble(self, z, q, s, t_new, dt, theta, sigma, rest_c, rest_m, steady, transport=None):
         n, dx, g = self.n, self.dx, self.g
         m, mz0, mq0, mz1, mq1 = _momentum(s, z, q, sigma, dx, g, self.rho)
         # LAPACK gbsv storage: 2 rows of pivoting room above the 5 bands
@@ -264,7 +270,9 @@ class Preissmann:
         res[-1], ab[3, 2 * n - 2], ab[2, 2 * n - 1] = r1
         dqc = q[1:] - q[:-1]
         if steady:
-            res[1:-1:2] = dqc
+            # with `transport` (the displaced water the ice carries, f): the stage steady while
+            # the ice moves, d(Q + f)/dx = 0, since d(A_w)/dt = -d(displaced)/dt = df/dx
+            res[1:-1:2] = dqc if transport is None else dqc + (transport[1:] - transport[:-1])
             res[2:-1:2] = m
             cz0 = cz1 = np.zeros(n - 1)
             cq0, cq1 = -np.ones(n - 1), np.ones(n - 1)
@@ -287,13 +295,15 @@ class Preissmann:
         ab[1, 3::2] = th * mq1 + tq
         return res, big
 
-    def newton(self, z, q, ice, t_new, dt, sigma, rest_c, rest_m, steady, where):
-        """Newton iterations from (z, q); returns (z, q, state, iterations)."""
+    def newton(self, z, q, ice, t_new, dt, sigma, rest_c, rest_m, steady, where, transport=None):
+        """Newton iterations from (z, q); returns (z, q, state, iterations). `transport`
+        (steady only): the displaced-water flux of moving ice (displaced_transport)."""
         theta = self.theta
         last = (np.inf, 0, "stage")
         for it in range(1, self.max_it + 1):
             s = self.hyd(z, ice)
-            res, big = self._assemble(z, q, s, t_new, dt, theta, sigma, rest_c, rest_m, steady)
+            res, big = self._assemble(z, q, s, t_new, dt, theta, sigma, rest_c, rest_m, steady,
+                                      transport)
             if not np.isfinite(res).all():
                 j = int(np.flatnonzero(~np.isfinite(res))[0]) // 2
                 raise ConvergenceError(f"non-finite residual at section {self._name(j)} {where}")

@@ -424,36 +424,40 @@ def conservation(figure_dir=None, full=False):
 # ------------------------------------------------------------------------ coupled.spinup_quiet
 QUIET_SOURCE = ("seed section 2.3 (Hopkins & Daly): the staged spin-up introduces the ice without "
                 "a transient; reference stage: the flow model's direct steady solution for the ice "
-                "state of the same window")
+                "state of the same window, the ice moving at its velocity and so carrying the water "
+                "it displaces (continuity d(Q + A_d U_i)/dx = 0)")
 
 
 def _steady_departure(flow_model, dem_model, memo):
-    """At a probe: the largest |stage - direct steady stage| over the sections, the steady
-    state solved for the ice the flow model holds in that window (Newton on the steady
-    equations, from the previous probe's steady solution, else from the model's own first guess,
-    else from the current state); None when no start converges."""
+    """At a probe: the largest |stage - steady stage| over the sections against two steady
+    states for the ice the flow model holds in that window (Newton on the steady equations, from
+    the previous probe's steady solution, else from the model's own first guess, else from the
+    current state): "moving", the stage steady while the ice moves as the statistics say, so the
+    ice carries the water it displaces (d(Q + f)/dx = 0, f = displaced area x ice velocity; the
+    same as "still" while the ice is held); "still", the ice at rest (dQ/dx = 0). None for one
+    whose solve converges from no start."""
     from floejam.hydraulics.solver import ConvergenceError
 
     m = flow_model
     q0 = np.full(m.n, float(m.q[0]))
-    starts = []
-    if memo.get("z") is not None and memo["z"].shape == m.z.shape:
-        starts.append((memo["z"], q0))
-    starts += [None, (m.z.copy(), q0)]
-    for start in starts:
-        try:
-            if start is None:
-                z, _, _, _ = m.scheme.newton(*_first_guess(m), m.ice, m.t, 1.0, 1.0, None, None,
-                                             True, "in the steady solve of a probe")
-            else:
-                z, _, _, _ = m.scheme.newton(start[0].copy(), start[1].copy(), m.ice, m.t, 1.0,
-                                             1.0, None, None, True,
-                                             "in the steady solve of a probe")
-        except ConvergenceError:
-            continue
-        memo["z"] = z
-        return float(np.max(np.abs(m.z - z)))
-    return None
+    out = {}
+    for key, transport in (("moving", m.scheme.displaced_transport(m.ice)), ("still", None)):
+        starts = []
+        if memo.get(key) is not None and memo[key].shape == m.z.shape:
+            starts.append((memo[key], q0))
+        starts += [None, (m.z.copy(), q0)]
+        out[key] = None
+        for start in starts:
+            z_start, q_start = _first_guess(m) if start is None else (start[0].copy(), start[1].copy())
+            try:
+                z, _, _, _ = m.scheme.newton(z_start, q_start, m.ice, m.t, 1.0, 1.0, None, None, True,
+                                             "in the steady solve of a probe", transport=transport)
+            except ConvergenceError:
+                continue
+            memo[key] = z
+            out[key] = float(np.max(np.abs(m.z - z)))
+            break
+    return out
 
 
 def _first_guess(m):
@@ -465,17 +469,17 @@ def _first_guess(m):
     return z, np.full(m.n, q0)
 
 
-def _stage_departure(res: harness.CoupledResult, t_from: float, t_to: float):
-    """(t, departure) of the probes in [t_from, t_to] whose steady solve converged, and how many
-    did not converge."""
+def _stage_departure(res: harness.CoupledResult, t_from: float, t_to: float, key: str = "moving"):
+    """(t, departure from the `key` steady state) of the probes in [t_from, t_to] whose steady
+    solve converged, and how many did not converge."""
     series, failed = [], 0
     for p in res.probes:
         if not (t_from - 1e-9 <= p.t_s <= t_to + 1e-9):
             continue
-        if p.extra is None:
+        if p.extra is None or p.extra.get(key) is None:
             failed += 1
         else:
-            series.append((p.t_s, p.extra))
+            series.append((p.t_s, p.extra[key]))
     return series, failed
 
 
@@ -523,6 +527,10 @@ def spinup_quiet(figure_dir=None, full=False):
     a_series, a_failed = _stage_departure(abrupt, a_from, a_release + after_release_s)
     s_worst = max(v for _, v in s_series)
     a_worst = max(v for _, v in a_series)
+    # the same against the steady state for ice at rest (the reference before the ice's transport
+    # of its displaced water was counted), reported beside
+    s_still, _ = _stage_departure(staged, s_from, s_release + after_release_s, "still")
+    a_still, _ = _stage_departure(abrupt, a_from, a_release + after_release_s, "still")
     s_layout = _layout_disturbance(staged, s_release, s_release + after_release_s)
     a_layout = _layout_disturbance(abrupt, a_release, a_release + after_release_s)
     ratio = a_worst / s_worst if s_worst > 0 else float("inf")
@@ -540,6 +548,10 @@ def spinup_quiet(figure_dir=None, full=False):
             "settled": worst_in(s_series, s_ramp_end, s_release),
             "after_release": worst_in(s_series, s_release, s_release + after_release_s)},
         "staged_max_stage_departure_m": s_worst, "abrupt_max_stage_departure_m": a_worst,
+        "against_ice_at_rest": {
+            "staged_after_release_m": worst_in(s_still, s_release, s_release + after_release_s),
+            "staged_max_m": max((v for _, v in s_still), default=None),
+            "abrupt_max_m": max((v for _, v in a_still), default=None)},
         "ratio_abrupt_to_staged": ratio, "required_ratio": 10.0,
         "probes_compared_staged": len(s_series), "probes_compared_abrupt": len(a_series),
         "probes_whose_steady_solve_did_not_converge": {"staged": s_failed, "abrupt": a_failed},
