@@ -40,39 +40,32 @@ inline V3 rotate_inv(const Quat& q, V3 v) {
   const V3 t = 2.0 * cross(u, v);
   return v + q.w * t + cross(u, t);
 }
-// Unit quaternion of a rotation by angle |phi| about phi, accurate for small and large angles.
-inline Quat rotation_quat(V3 phi) {
-  const double a2 = dot(phi, phi);
+// cos(angle/2) and sin(angle/2)/angle from the squared angle a2, accurate for small and large
+// angles: below (angle/2)^2 = 1e-6 the Taylor series to h^6 in Horner form (error below 1e-20),
+// with reciprocal factorials as constants so the hot loop has no division.
+inline void half_turn(double a2, double* c, double* s) {
   const double h2 = 0.25 * a2;  // (angle/2)^2
-  double c, s;                  // cos(angle/2), sin(angle/2)/angle
   if (h2 < 1e-6) {
-    // Taylor series to h^6 in Horner form (error below 1e-20 for h^2 < 1e-6); reciprocal
-    // factorials as constants so the hot loop has no division
     constexpr double k2 = 1.0 / 2.0, k24 = 1.0 / 24.0, k720 = 1.0 / 720.0;
     constexpr double k6 = 1.0 / 6.0, k120 = 1.0 / 120.0, k5040 = 1.0 / 5040.0;
-    c = 1.0 - h2 * (k2 - h2 * (k24 - h2 * k720));
-    s = 0.5 * (1.0 - h2 * (k6 - h2 * (k120 - h2 * k5040)));
+    *c = 1.0 - h2 * (k2 - h2 * (k24 - h2 * k720));
+    *s = 0.5 * (1.0 - h2 * (k6 - h2 * (k120 - h2 * k5040)));
   } else {
     const double a = std::sqrt(a2);
-    c = std::cos(0.5 * a);
-    s = std::sin(0.5 * a) / a;
+    *c = std::cos(0.5 * a);
+    *s = std::sin(0.5 * a) / a;
   }
+}
+// Unit quaternion of a rotation by angle |phi| about phi.
+inline Quat rotation_quat(V3 phi) {
+  double c, s;
+  half_turn(dot(phi, phi), &c, &s);
   return {c, s * phi.x, s * phi.y, s * phi.z};
 }
 // rotation_quat({0, 0, angle}) without the products of the zero components
 inline Quat rotation_quat_z(double angle) {
-  const double h2 = 0.25 * (angle * angle);
   double c, s;
-  if (h2 < 1e-6) {
-    constexpr double k2 = 1.0 / 2.0, k24 = 1.0 / 24.0, k720 = 1.0 / 720.0;
-    constexpr double k6 = 1.0 / 6.0, k120 = 1.0 / 120.0, k5040 = 1.0 / 5040.0;
-    c = 1.0 - h2 * (k2 - h2 * (k24 - h2 * k720));
-    s = 0.5 * (1.0 - h2 * (k6 - h2 * (k120 - h2 * k5040)));
-  } else {
-    const double a = std::sqrt(angle * angle);  // as rotation_quat: sqrt of the rounded square
-    c = std::cos(0.5 * a);
-    s = std::sin(0.5 * a) / a;
-  }
+  half_turn(angle * angle, &c, &s);
   return {c, 0.0, 0.0, s * angle};
 }
 // q <- r_z(angle) q for a rotation about the space z axis (planar mode): the same product as
