@@ -118,148 +118,167 @@ void SeedLaw::compute_pairs(const PairBatch& bt) const {
   double* const pair_state = bt.pair_state;
   const PeriodicBox box = bt.box;
   const std::int64_t n_pairs = bt.n_pairs;
-#pragma omp parallel for schedule(dynamic, 256)
-  for (std::int64_t k = 0; k < n_pairs; ++k) {
-    const int i = pa[k], j = pb[k];
-    V3 del = load3(pos + 3 * i) - load3(pos + 3 * j);
-    if (periodic) del = box.minimum_image(del);
-    double* st = pair_state + kSeedPairWidth * k;
-    const double radsum = radius[i] + radius[j];
-    if (dot(del, del) >= radsum * radsum) {  // bounding spheres apart
-      if (touching[k]) {
-        touching[k] = 0;
-        clear_state(st);
+  // Blocks of listed pairs: a tight first loop tests every pair of a block for overlapping
+  // bounding spheres (most are apart) and keeps the others, which the second loop computes; each
+  // pair is computed as it would be in one loop, so the results are the same.
+  constexpr std::int64_t kBlock = 256;
+  const std::int64_t n_blocks = (n_pairs + kBlock - 1) / kBlock;
+#pragma omp parallel for schedule(dynamic, 1)
+  for (std::int64_t blk = 0; blk < n_blocks; ++blk) {
+    std::int64_t near_k[kBlock];
+    V3 near_del[kBlock];
+    int n_near = 0;
+    const std::int64_t k_end = std::min(n_pairs, (blk + 1) * kBlock);
+    for (std::int64_t k = blk * kBlock; k < k_end; ++k) {
+      const int i = pa[k], j = pb[k];
+      V3 del = load3(pos + 3 * i) - load3(pos + 3 * j);
+      if (periodic) del = box.minimum_image(del);
+      const double radsum = radius[i] + radius[j];
+      if (dot(del, del) >= radsum * radsum) {  // bounding spheres apart
+        if (touching[k]) {
+          touching[k] = 0;
+          clear_state(pair_state + kSeedPairWidth * k);
+        }
+        continue;
       }
-      continue;
+      near_k[n_near] = k;
+      near_del[n_near] = del;
+      ++n_near;
     }
-    const V3 xa = load3(pos + 3 * i);
-    const V3 xb = xa - del;  // b's image nearest to a
-    const double R1a = bt.core_radius[i], R1b = bt.core_radius[j];
-    const double R2a = bt.dilation[i], R2b = bt.dilation[j];
-    // Two representations: the single closest point, and the face manifold of two nearly
-    // parallel disks. The manifold holds below the manifold tilt, the single point above the
-    // release tilt, and between them both act with shares s and 1 - s blended by a smoothstep
-    // in the relative tilt beta. The blend's potential s U_m + (1 - s) U_s is kept exact by the
-    // torque pair -(U_m - U_s) ds/dbeta dbeta/dphi, so a switch adds no energy.
-    PairPoints single, face;
-    double share = 0.0, dshare = 0.0;
-    V3 tilt_axis{};  // (a x b') / sin beta
-    if (R1a == 0.0 && R1b == 0.0) {
-      const double r = norm(del);
-      single.count = 1;
-      single.normal = r > 0.0 ? (1.0 / r) * del : V3{0.0, 0.0, 1.0};
-      single.overlap[0] = R2a + R2b - r;
-      single.weight[0] = 1.0;
-      single.point[0] = geometry::contact_point(xa, single.normal, r, R2a, R2b);
-    } else {
-      const double tg = bt.geometry_time ? phase_clock_s() : 0.0;  // phase timers
-      const V3 ez{0.0, 0.0, 1.0};
-      const Quat qa = load4(bt.quat + 4 * i), qb = load4(bt.quat + 4 * j);
-      const geometry::CoreDisk A(xa, rotate(qa, ez), R1a);
-      const geometry::CoreDisk B(xb, rotate(qb, ez), R1b);
-      if (p.face_manifold && R1a > 0.0 && R1b > 0.0) {
-        const geometry::FaceManifold fm = geometry::face_manifold(A, B, R2a, R2b, p.manifold_release_rad);
-        if (fm.applies) {
-          const V3 bs = dot(A.a, B.a) >= 0.0 ? B.a : -B.a;
-          const V3 c = cross(A.a, bs);
-          const double sb = norm(c);
-          const double beta = std::atan2(sb, dot(A.a, bs));
-          share = manifold_share(beta, p.manifold_tilt_rad, p.manifold_release_rad, &dshare);
-          if (sb > 0.0) tilt_axis = (1.0 / sb) * c;
-          if (!disk_on_larger_face(A, B, R2a, R2b, qa, qb, &face)) {
-            face.count = geometry::kManifoldPoints;
-            face.manifold = true;
-            face.normal = fm.normal;
-            for (int q = 0; q < face.count; ++q) {
-              face.point[q] = fm.point[q];
-              face.overlap[q] = R2a + R2b - fm.gap_m[q];
-              face.weight[q] = fm.weight[q];
+    for (int c = 0; c < n_near; ++c) {
+      const std::int64_t k = near_k[c];
+      const int i = pa[k], j = pb[k];
+      const V3 del = near_del[c];
+      double* st = pair_state + kSeedPairWidth * k;
+      const V3 xa = load3(pos + 3 * i);
+      const V3 xb = xa - del;  // b's image nearest to a
+      const double R1a = bt.core_radius[i], R1b = bt.core_radius[j];
+      const double R2a = bt.dilation[i], R2b = bt.dilation[j];
+      // Two representations: the single closest point, and the face manifold of two nearly
+      // parallel disks. The manifold holds below the manifold tilt, the single point above the
+      // release tilt, and between them both act with shares s and 1 - s blended by a smoothstep
+      // in the relative tilt beta. The blend's potential s U_m + (1 - s) U_s is kept exact by the
+      // torque pair -(U_m - U_s) ds/dbeta dbeta/dphi, so a switch adds no energy.
+      PairPoints single, face;
+      double share = 0.0, dshare = 0.0;
+      V3 tilt_axis{};  // (a x b') / sin beta
+      if (R1a == 0.0 && R1b == 0.0) {
+        const double r = norm(del);
+        single.count = 1;
+        single.normal = r > 0.0 ? (1.0 / r) * del : V3{0.0, 0.0, 1.0};
+        single.overlap[0] = R2a + R2b - r;
+        single.weight[0] = 1.0;
+        single.point[0] = geometry::contact_point(xa, single.normal, r, R2a, R2b);
+      } else {
+        const double tg = bt.geometry_time ? phase_clock_s() : 0.0;  // phase timers
+        const V3 ez{0.0, 0.0, 1.0};
+        const Quat qa = load4(bt.quat + 4 * i), qb = load4(bt.quat + 4 * j);
+        const geometry::CoreDisk A(xa, rotate(qa, ez), R1a);
+        const geometry::CoreDisk B(xb, rotate(qb, ez), R1b);
+        if (p.face_manifold && R1a > 0.0 && R1b > 0.0) {
+          const geometry::FaceManifold fm = geometry::face_manifold(A, B, R2a, R2b, p.manifold_release_rad);
+          if (fm.applies) {
+            const V3 bs = dot(A.a, B.a) >= 0.0 ? B.a : -B.a;
+            const V3 c = cross(A.a, bs);
+            const double sb = norm(c);
+            const double beta = std::atan2(sb, dot(A.a, bs));
+            share = manifold_share(beta, p.manifold_tilt_rad, p.manifold_release_rad, &dshare);
+            if (sb > 0.0) tilt_axis = (1.0 / sb) * c;
+            if (!disk_on_larger_face(A, B, R2a, R2b, qa, qb, &face)) {
+              face.count = geometry::kManifoldPoints;
+              face.manifold = true;
+              face.normal = fm.normal;
+              for (int q = 0; q < face.count; ++q) {
+                face.point[q] = fm.point[q];
+                face.overlap[q] = R2a + R2b - fm.gap_m[q];
+                face.weight[q] = fm.weight[q];
+              }
             }
           }
         }
+        if (share < 1.0) {
+          const geometry::ContactGeometry g = geometry::floe_floe_contact(A, B, R2a, R2b, gopt);
+          single.count = 1;
+          single.normal = g.normal;
+          single.overlap[0] = R2a + R2b - g.distance_m;
+          single.weight[0] = 1.0;
+          single.point[0] = g.point;
+        }
+        if (bt.geometry_time) bt.geometry_time[kPhaseLine * thread_index() + 1] += phase_clock_s() - tg;
       }
-      if (share < 1.0) {
-        const geometry::ContactGeometry g = geometry::floe_floe_contact(A, B, R2a, R2b, gopt);
-        single.count = 1;
-        single.normal = g.normal;
-        single.overlap[0] = R2a + R2b - g.distance_m;
-        single.weight[0] = 1.0;
-        single.point[0] = g.point;
-      }
-      if (bt.geometry_time) bt.geometry_time[kPhaseLine * thread_index() + 1] += phase_clock_s() - tg;
-    }
-    double max_overlap = -INFINITY;
-    for (int q = 0; q < face.count; ++q) max_overlap = std::max(max_overlap, face.overlap[q]);
-    for (int q = 0; q < single.count; ++q) max_overlap = std::max(max_overlap, single.overlap[q]);
-    if (!(max_overlap > 0.0) && !bt.touching[k]) continue;  // inside the bounding spheres, apart
+      double max_overlap = -INFINITY;
+      for (int q = 0; q < face.count; ++q) max_overlap = std::max(max_overlap, face.overlap[q]);
+      for (int q = 0; q < single.count; ++q) max_overlap = std::max(max_overlap, single.overlap[q]);
+      if (!(max_overlap > 0.0) && !bt.touching[k]) continue;  // inside the bounding spheres, apart
 
-    // pair stiffness and damping: the thinner floe's thickness, the pair's effective mass
-    const double kn = p.E_contact * 2.0 * std::min(R2a, R2b);
-    const double kt = p.kt_ratio * kn;
-    const double imi = bt.inv_mass[i], imj = bt.inv_mass[j];
-    const double meff = imi == 0.0 ? (imj == 0.0 ? 0.0 : 1.0 / imj) : (imj == 0.0 ? 1.0 / imi : 1.0 / (imi + imj));
-    const double eta = 2.0 * p.damping_ratio * std::sqrt(kn * meff);
-    const V3 va = load3(bt.vel + 3 * i), vb = load3(bt.vel + 3 * j);
-    const V3 wa = load3(bt.omega + 3 * i), wb = load3(bt.omega + 3 * j);
+      // pair stiffness and damping: the thinner floe's thickness, the pair's effective mass
+      const double kn = p.E_contact * 2.0 * std::min(R2a, R2b);
+      const double kt = p.kt_ratio * kn;
+      const double imi = bt.inv_mass[i], imj = bt.inv_mass[j];
+      const double meff = imi == 0.0 ? (imj == 0.0 ? 0.0 : 1.0 / imj) : (imj == 0.0 ? 1.0 / imi : 1.0 / (imi + imj));
+      const double eta = 2.0 * p.damping_ratio * std::sqrt(kn * meff);
+      const V3 va = load3(bt.vel + 3 * i), vb = load3(bt.vel + 3 * j);
+      const V3 wa = load3(bt.omega + 3 * i), wb = load3(bt.omega + 3 * j);
 
-    V3 F{}, Ta{}, Tb{};
-    double e_n = 0.0, e_t = 0.0;
-    bool any = false;
-    // points 0-3: the manifold, point 4: the single point; each keeps its own history
-    auto apply = [&](const PairPoints& pp, double rep_share, int first, int nslot, double* elastic) {
-      double* np = st + nslot;
-      const V3 n_prev = (np[0] == 0.0 && np[1] == 0.0 && np[2] == 0.0) ? pp.normal : V3{np[0], np[1], np[2]};
-      const double twist = 0.5 * dot(wa + wb, pp.normal) * bt.dt;
-      for (int q = 0; q < pp.count; ++q) {
-        const V3 x = pp.point[q];
-        const V3 v_rel = (va + cross(wa, x - xa)) - (vb + cross(wb, x - xb));
-        const double w = rep_share * pp.weight[q];
-        double* ft = st + kSeedPairHeader + kSeedPointWidth * (first + q);
-        const SeedPointResult r = seed_point(pp.overlap[q], pp.normal, n_prev, twist, v_rel, w * kn, w * kt, w * eta,
-                                             p.mu, bt.dt, bt.update_history, ft);
-        ft[3] = r.active ? 1.0 : 0.0;
-        if (!r.active) continue;
-        any = true;
-        F = F + r.force;
-        Ta = Ta + cross(x - xa, r.force);
-        Tb = Tb - cross(x - xb, r.force);
-        const double u = 0.5 * pp.weight[q] * kn * pp.overlap[q] * pp.overlap[q];  // at full share
-        *elastic += u;
-        e_n += rep_share * u;
-        const V3 t = load3(ft);
-        if (w * kt > 0.0) e_t += 0.5 * dot(t, t) / (w * kt);
+      V3 F{}, Ta{}, Tb{};
+      double e_n = 0.0, e_t = 0.0;
+      bool any = false;
+      // points 0-3: the manifold, point 4: the single point; each keeps its own history
+      auto apply = [&](const PairPoints& pp, double rep_share, int first, int nslot, double* elastic) {
+        double* np = st + nslot;
+        const V3 n_prev = (np[0] == 0.0 && np[1] == 0.0 && np[2] == 0.0) ? pp.normal : V3{np[0], np[1], np[2]};
+        const double twist = 0.5 * dot(wa + wb, pp.normal) * bt.dt;
+        for (int q = 0; q < pp.count; ++q) {
+          const V3 x = pp.point[q];
+          const V3 v_rel = (va + cross(wa, x - xa)) - (vb + cross(wb, x - xb));
+          const double w = rep_share * pp.weight[q];
+          double* ft = st + kSeedPairHeader + kSeedPointWidth * (first + q);
+          const SeedPointResult r = seed_point(pp.overlap[q], pp.normal, n_prev, twist, v_rel, w * kn, w * kt, w * eta,
+                                               p.mu, bt.dt, bt.update_history, ft);
+          ft[3] = r.active ? 1.0 : 0.0;
+          if (!r.active) continue;
+          any = true;
+          F = F + r.force;
+          Ta = Ta + cross(x - xa, r.force);
+          Tb = Tb - cross(x - xb, r.force);
+          const double u = 0.5 * pp.weight[q] * kn * pp.overlap[q] * pp.overlap[q];  // at full share
+          *elastic += u;
+          e_n += rep_share * u;
+          const V3 t = load3(ft);
+          if (w * kt > 0.0) e_t += 0.5 * dot(t, t) / (w * kt);
+        }
+        if (bt.update_history) store3(np, pp.normal);
+      };
+      auto clear_points = [&](int first, int count) {
+        for (int q = first; q < first + count; ++q)
+          for (int c = 0; c < kSeedPointWidth; ++c) st[kSeedPairHeader + kSeedPointWidth * q + c] = 0.0;
+      };
+      double u_face = 0.0, u_single = 0.0;
+      if (share > 0.0) apply(face, share, 0, 1, &u_face);
+      else clear_points(0, 4);
+      if (share < 1.0) apply(single, 1.0 - share, 4, 7, &u_single);
+      else clear_points(4, 1);
+      if (dshare != 0.0) {
+        // d/dphi_a of the blend's potential through beta: dbeta/dphi_a = -(a x b') / sin beta
+        const V3 T = (u_face - u_single) * dshare * tilt_axis;
+        Ta = Ta + T;
+        Tb = Tb - T;
       }
-      if (bt.update_history) store3(np, pp.normal);
-    };
-    auto clear_points = [&](int first, int count) {
-      for (int q = first; q < first + count; ++q)
-        for (int c = 0; c < kSeedPointWidth; ++c) st[kSeedPairHeader + kSeedPointWidth * q + c] = 0.0;
-    };
-    double u_face = 0.0, u_single = 0.0;
-    if (share > 0.0) apply(face, share, 0, 1, &u_face);
-    else clear_points(0, 4);
-    if (share < 1.0) apply(single, 1.0 - share, 4, 7, &u_single);
-    else clear_points(4, 1);
-    if (dshare != 0.0) {
-      // d/dphi_a of the blend's potential through beta: dbeta/dphi_a = -(a x b') / sin beta
-      const V3 T = (u_face - u_single) * dshare * tilt_axis;
-      Ta = Ta + T;
-      Tb = Tb - T;
+      if (bt.update_history) st[0] = share;
+      st[4] = e_n;
+      st[5] = e_t;
+      st[6] = max_overlap;
+      bt.touching[k] = any ? 1 : 0;
+      if (any && bt.in_contact != nullptr) {
+        // the bodies of a pair may be flagged by several threads at once
+        __atomic_store_n(bt.in_contact + i, std::uint8_t{1}, __ATOMIC_RELAXED);
+        __atomic_store_n(bt.in_contact + j, std::uint8_t{1}, __ATOMIC_RELAXED);
+      }
+      double* s = bt.slot + kSlotWidth * k;
+      s[0] = F.x; s[1] = F.y; s[2] = F.z;
+      s[3] = Ta.x; s[4] = Ta.y; s[5] = Ta.z;
+      s[6] = Tb.x; s[7] = Tb.y; s[8] = Tb.z;
     }
-    if (bt.update_history) st[0] = share;
-    st[4] = e_n;
-    st[5] = e_t;
-    st[6] = max_overlap;
-    bt.touching[k] = any ? 1 : 0;
-    if (any && bt.in_contact != nullptr) {
-      // the bodies of a pair may be flagged by several threads at once
-      __atomic_store_n(bt.in_contact + i, std::uint8_t{1}, __ATOMIC_RELAXED);
-      __atomic_store_n(bt.in_contact + j, std::uint8_t{1}, __ATOMIC_RELAXED);
-    }
-    double* s = bt.slot + kSlotWidth * k;
-    s[0] = F.x; s[1] = F.y; s[2] = F.z;
-    s[3] = Ta.x; s[4] = Ta.y; s[5] = Ta.z;
-    s[6] = Tb.x; s[7] = Tb.y; s[8] = Tb.z;
   }
 }
 
