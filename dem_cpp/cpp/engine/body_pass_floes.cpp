@@ -19,9 +19,12 @@
 
 namespace floejam::dem {
 
+bool Engine::floe_pass_scene() const {
+  return floe_pass_enabled_ && kind_ == IntegratorKind::Splitting && !cfg_.planar && walls_.empty() && !fluid_.any();
+}
+
 bool Engine::floe_pass_applies(bool gather, bool update_history, bool kick_end, bool kick_drift) const {
-  return floe_pass_enabled_ && gather && update_history && kick_end && kick_drift &&
-         kind_ == IntegratorKind::Splitting && !cfg_.planar && walls_.empty() && !fluid_.any();
+  return gather && update_history && kick_end && kick_drift && floe_pass_scene();
 }
 
 template <bool kStructures>
@@ -50,8 +53,8 @@ double Engine::floe_pass_loop() {
   double* ve_out = vel_eval_.data();
   double* oe_out = omega_eval_.data();
   const bool axisym_exact = axisym_exact_;
-  std::uint8_t* flag = contact_flags_valid_ && contact_flag_.size() == static_cast<std::size_t>(n)
-                           ? contact_flag_.data() : nullptr;
+  // the seed law's pair loop, just before, flagged the bodies of its touching pairs
+  std::uint8_t* flag = seed_law_ ? contact_flag_.data() : nullptr;
   double maxd = 0.0;
 #pragma omp parallel for schedule(static) reduction(max : maxd)
   for (std::int64_t i = 0; i < n; ++i) {

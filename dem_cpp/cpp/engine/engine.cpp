@@ -402,14 +402,11 @@ void Engine::compute_pair_forces(bool update_history) {
   bt.dilation = bodies_.dilation.data();
   bt.pair_state = pair_state_.data();
   bt.geometry_time = thread_lines(team);
-  if (floe_pass_enabled_ && seed_law_) {
+  if (seed_law_ && floe_pass_scene()) {
     // the floe pass skips the gather of bodies with no touching pair; a flag left set by a
     // pass that did not read it only makes the next one gather (the sum is the same)
     if (contact_flag_.size() != static_cast<std::size_t>(bodies_.size())) contact_flag_.assign(bodies_.size(), 1);
     bt.in_contact = contact_flag_.data();
-    contact_flags_valid_ = true;
-  } else {
-    contact_flags_valid_ = false;
   }
   law_->compute_pairs(bt);
   compute_structure_forces(update_history);

@@ -214,6 +214,7 @@ class Engine {
   void evaluate_forces(bool update_history);
   void compute_pair_forces(bool update_history);
   void body_pass(bool gather, bool update_history, bool kick_end, bool kick_drift);
+  bool floe_pass_scene() const;  // the floe pass covers this scene's run steps
   bool floe_pass_applies(bool gather, bool update_history, bool kick_end, bool kick_drift) const;
   void run_floe_pass();
   template <bool kStructures>
@@ -276,10 +277,9 @@ class Engine {
   // phase timers (engine/phase_times.hpp)
   bool axisym_exact_ = true;
   bool floe_pass_enabled_ = true;
-  // per body: 1 when a pair of it touched in the last pair loop (the seed law sets it, the floe
-  // pass reads and clears it); valid when the last pair loop was given it
+  // per body: 1 when a pair of it touched in the last pair loop (the seed law sets it in scenes
+  // the floe pass covers, the floe pass reads and clears it)
   std::vector<std::uint8_t> contact_flag_;
-  bool contact_flags_valid_ = false;
   bool seed_law_ = false;  // law_ is the seed law (set with law_)
   bool timing_ = false;
   bool timing_active_ = false;  // timing_ while run() runs
