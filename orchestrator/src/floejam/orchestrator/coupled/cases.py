@@ -441,7 +441,13 @@ def _steady_departure(flow_model, dem_model, memo):
     m = flow_model
     q0 = np.full(m.n, float(m.q[0]))
     out = {}
-    for key, transport in (("moving", m.scheme.displaced_transport(m.ice)), ("still", None)):
+    transport = m.scheme.displaced_transport(m.ice)
+    if not transport.any():
+        transport = None  # held ice: the two steady states are one, solved once below
+    for key, flux in (("moving", transport), ("still", None)):
+        if key == "still" and transport is None:
+            memo["still"], out["still"] = memo.get("moving"), out["moving"]
+            break
         starts = []
         if memo.get(key) is not None and memo[key].shape == m.z.shape:
             starts.append((memo[key], q0))
@@ -451,7 +457,7 @@ def _steady_departure(flow_model, dem_model, memo):
             z_start, q_start = _first_guess(m) if start is None else (start[0].copy(), start[1].copy())
             try:
                 z, _, _, _ = m.scheme.newton(z_start, q_start, m.ice, m.t, 1.0, 1.0, None, None, True,
-                                             "in the steady solve of a probe", transport=transport)
+                                             "in the steady solve of a probe", transport=flux)
             except ConvergenceError:
                 continue
             memo[key] = z
