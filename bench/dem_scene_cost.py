@@ -127,7 +127,7 @@ def short_cost(model: sm.DemModel, steps: int, **fluid) -> float:
     eng = model.engine
     snap = model.snapshot()
     if fluid:
-        eng.set_fluid(**{**model.fluid, **fluid})
+        eng.set_fluid(**{**sm.engine_fluid_settings(model.fluid, eng.dt_s), **fluid})
     eng.run(2)
     c0 = cpu_s()
     eng.run(steps)

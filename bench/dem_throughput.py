@@ -49,6 +49,7 @@ import numpy as np
 
 import floejam.dem as dem
 from floejam.dem import layout as lay
+from floejam.dem.scenario_model import FLUID_UPDATE_INTERVAL_S, fluid_update_steps
 
 CURRENT_M_S = 1.0
 SLOPE = 1e-4
@@ -63,6 +64,9 @@ TERMS = ("buoyancy", "drag", "rotational_drag", "added_mass", "radiation_damping
 # six kick factors (float64) and a segment hint (int32)
 FLUID_STATE_BYTES = (9 + 2 + 6) * 8 + 4
 SCENES = {"mono": (800.0, 100.0), "mixed": (550.0, 200.0)}
+# the fluid loads' update interval (s; the scenarios' default, fluid.update_interval_s), in whole
+# steps of the engine's step; 0: every step (--fluid-interval-s)
+FLUID_INTERVAL_S = [FLUID_UPDATE_INTERVAL_S]
 LAYER_GAP_M = 0.2
 
 
@@ -120,6 +124,8 @@ def build(layout: lay.Layout, length: float, width: float, threads: int, law: st
     if fluid:
         eng.set_fluid(**fluid)
     eng.set_time_step(eng.stable_time_step()["dt_max_s"])
+    if "update_interval" not in fluid and fluid.get("enabled", True):
+        eng.set_fluid(update_interval=fluid_update_steps(FLUID_INTERVAL_S[0], eng.dt_s))
     return eng
 
 
@@ -140,7 +146,7 @@ def settled_snapshot(scene: str, layout, length, width, threads, law, settle_s: 
     if settle_s <= 0.0:
         return None
     key = hashlib.sha1(json.dumps([scene, length, width, law, settle_s, dem.build_info()["version"],
-                                   SEED_LAW, CURRENT_M_S, SLOPE]).encode()).hexdigest()[:16]
+                                   SEED_LAW, CURRENT_M_S, SLOPE, FLUID_INTERVAL_S[0]]).encode()).hexdigest()[:16]
     path = cache / f"{scene}_{key}.snap"
     if path.exists():
         return path.read_bytes()
@@ -201,8 +207,14 @@ def main() -> int:
     ap.add_argument("--settle-s", type=float, default=0.0, help="simulated seconds of drift before timing")
     ap.add_argument("--cache", default="/tmp/floejam_dem_throughput", help="folder for settled snapshots")
     ap.add_argument("--terms", choices=["on", "off"], default="on", help="measure each fluid term on against off")
+    ap.add_argument("--fluid-interval-s", type=float, default=FLUID_INTERVAL_S[0],
+                    help="the fluid loads' update interval in seconds (whole steps; 0: every step); the run "
+                         "with the fluid evaluated every step is timed beside it")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    if not (a.fluid_interval_s >= 0.0):
+        ap.error("--fluid-interval-s must be >= 0")
+    FLUID_INTERVAL_S[0] = a.fluid_interval_s
     for scene in a.scenes:
         length, width = SCENES[scene]
         layout = scene_layout(scene, length, width)
@@ -210,6 +222,8 @@ def main() -> int:
         for th in a.threads:
             snap = settled_snapshot(scene, layout, length, width, th, a.law, a.settle_s, Path(a.cache))
             variants = {"on": {}, "fluid_off": {"enabled": False}}
+            if a.fluid_interval_s > 0.0:
+                variants["every_step"] = {"update_interval": 1}
             if a.terms == "on":
                 variants.update({f"no_{t}": {t: False} for t in TERMS})
             wall = {k: [] for k in variants}
@@ -245,6 +259,10 @@ def main() -> int:
                 "floe_steps_per_s": fs / med["on"],
                 "cpu_floe_steps_per_s": fs / medc["on"],
                 "floe_steps_per_s_fluid_off": fs / med["fluid_off"],
+                "fluid_interval_s": a.fluid_interval_s,
+                "fluid_update_interval_steps": eng.fluid_settings()["update_interval"],
+                "fluid_interval_used_steps": eng.fluid_interval_used,
+                "floe_steps_per_s_fluid_every_step": fs / med.get("every_step", med["on"]),
                 "wall_s_all": wall["on"], "cpu_s_all": cpu["on"],
                 "timers_on_wall_s_all": timer_wall, "timers_on_cpu_s_all": timer_cpu,
                 "contacts_per_floe": 2.0 * ff / n,
@@ -264,7 +282,8 @@ def main() -> int:
                 print(json.dumps(out), flush=True)
             else:
                 print(f"{scene:6s} N={n:6d} threads={th}: {out['floe_steps_per_s']:.3g} floe-steps/s wall, "
-                      f"{out['cpu_floe_steps_per_s']:.3g} CPU (fluid off {out['floe_steps_per_s_fluid_off']:.3g}); "
+                      f"{out['cpu_floe_steps_per_s']:.3g} CPU (fluid off {out['floe_steps_per_s_fluid_off']:.3g}, "
+                      f"fluid every step {out['floe_steps_per_s_fluid_every_step']:.3g}); "
                       f"contacts/floe {out['contacts_per_floe']:.2f}; shares "
                       + ", ".join(f"{k} {v:.2f}" for k, v in share.items())
                       + "; terms (us/floe-step) "

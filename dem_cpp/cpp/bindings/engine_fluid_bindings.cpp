@@ -70,6 +70,7 @@ py::dict settings_dict(const fd::FluidSettings& s) {
   d["level_hydrostatics"] = k.level_hydrostatics;
   d["vertical_water_velocity"] = s.vertical_water_velocity;
   d["shielding"] = s.shielding;
+  d["update_interval"] = s.update_interval;
   d["drag_convention"] = convention_name(k.drag_convention);
   d["added_mass_regime"] = regime_name(k.added_mass_regime);
   d["water_density_kg_m3"] = k.water_density_kg_m3;
@@ -112,7 +113,7 @@ void bind_engine_fluid(py::module_& m) {
                 "enabled", "buoyancy", "drag", "rotational_drag", "added_mass", "radiation_damping",
                 "radiation_damping_scale", "froude_krylov", "vertical_water_velocity", "shielding",
                 "drag_convention", "added_mass_regime", "water_density_kg_m3", "cd_normal", "cd_tangential",
-                "level_hydrostatics"};
+                "level_hydrostatics", "update_interval"};
             fd::FluidSettings s = e.fluid().settings();
             s.enabled = true;
             auto& k = s.kernel;
@@ -133,6 +134,14 @@ void bind_engine_fluid(py::module_& m) {
               else if (key == "radiation_damping_scale") k.radiation_damping_scale = v.cast<double>();
               else if (key == "froude_krylov") k.froude_krylov = v.cast<bool>();
               else if (key == "level_hydrostatics") k.level_hydrostatics = v.cast<bool>();
+              else if (key == "update_interval") {
+                if (py::isinstance<py::bool_>(v) || !py::isinstance<py::int_>(v))
+                  throw py::value_error("set_fluid: update_interval must be a whole number of steps (int)");
+                const long long u = v.cast<long long>();
+                if (u < 1 || u > 10000)
+                  throw py::value_error("set_fluid: update_interval must be from 1 to 10000 steps, got " + std::to_string(u));
+                s.update_interval = static_cast<int>(u);
+              }
               else if (key == "vertical_water_velocity") s.vertical_water_velocity = v.cast<bool>();
               else if (key == "shielding") s.shielding = v.cast<bool>();
               else if (key == "water_density_kg_m3") k.water_density_kg_m3 = v.cast<double>();
@@ -155,6 +164,10 @@ void bind_engine_fluid(py::module_& m) {
           "Turns the fluid forces on (or off with enabled=False) and sets their switches; settings not named "
           "keep their values. See fluid_settings() for the names.");
   cls.def("fluid_settings", [](const fd::Engine& e) { return settings_dict(e.fluid().settings()); });
+  cls.def_property_readonly(
+      "fluid_interval_used", [](const fd::Engine& e) { return e.fluid_interval_used(); },
+      "Steps between fluid evaluations in the last run: the update_interval setting, capped at 5 % of the "
+      "fluid modes' stable step (1 with the fluid off or before a run).");
   cls.def("set_horizontal_hold", &fd::Engine::set_horizontal_hold, py::arg("hold"),
           "While held, floes move only vertically and do not turn about their own axis (spin-up).");
   cls.def_property_readonly("horizontal_hold", [](const fd::Engine& e) { return e.fluid().hold(); });

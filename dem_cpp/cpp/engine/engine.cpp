@@ -501,6 +501,8 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
   if (fluid_extras) fluid_.resize(n);
   const PairView pair_view{pairs_.a.data(), pairs_.b.data(), touch, ostart, pstart, ppair};
   const double t_eval = kick_end ? time_s_ + dt_ : time_s_;  // the time level of the forces gathered
+  const bool fluid_refresh = fluid_refresh_;  // false: the fluid loads of the last evaluation held
+  const double fluid_tau = fluid_tau_;
   double* acc = timing_active_ && !thread_acc_.empty() ? thread_acc_.data() : nullptr;  // phase timers
   // Under the splitting integrator a step's contacts, walls, structures and fluid loads read the
   // evaluation velocities (vel_eval_, omega_eval_), never the half-step omega; within a run a
@@ -560,13 +562,15 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
         T = T + load3(s_torque + 3 * i);
       }
       if (fluid_on) {
-        if (acc) {
-          const double tf = phase_clock_s();
+        const double tf = acc ? phase_clock_s() : 0.0;
+        if (fluid_refresh && fluid_tau != 0.0)
+          fluid_.add_floe_load(i, bodies_, vel_e, om_e, t_eval, pair_view, &F, &T, fluid_tau, load3(frc + 3 * i),
+                               load3(trq + 3 * i));
+        else if (fluid_refresh)
           fluid_.add_floe_load(i, bodies_, vel_e, om_e, t_eval, pair_view, &F, &T);
-          acc[kPhaseLine * thread_index()] += phase_clock_s() - tf;
-        } else {
-          fluid_.add_floe_load(i, bodies_, vel_e, om_e, t_eval, pair_view, &F, &T);
-        }
+        else
+          fluid_.add_held_load(i, &F, &T);
+        if (acc) acc[kPhaseLine * thread_index()] += phase_clock_s() - tf;
       }
       if (!fixed[i]) F = F + (g_zero ? V3{} : bodies_.mass[i] * g);
       if (planar) {
@@ -661,7 +665,25 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
   if (kick_drift) max_disp_sq_ = maxd;
 }
 
+std::int64_t Engine::fluid_interval_for_run() {
+  std::int64_t k = fluid_.active() ? fluid_.settings().update_interval : 1;
+  if (k > 1) {
+    // at most kFluidIntervalShare of the fastest fluid mode's stable step (heave, tilt): the
+    // held loads then stay far inside the modes' own stability limit
+    StableStep best;
+    best.dt_critical_s = std::numeric_limits<double>::infinity();
+    fluid_.bound_step(bodies_, &best);
+    if (std::isfinite(best.dt_critical_s))
+      k = std::min<std::int64_t>(k, std::max<std::int64_t>(1, static_cast<std::int64_t>(
+                                            std::floor(kFluidIntervalShare * best.dt_critical_s / dt_))));
+  }
+  fluid_interval_used_ = k;
+  return k;
+}
+
 void Engine::evaluate_forces(bool update_history) {
+  fluid_refresh_ = true;
+  fluid_tau_ = 0.0;
   compute_pair_forces(update_history);
   timed_body_pass(true, update_history, false, false);
   forces_valid_ = true;
@@ -697,6 +719,7 @@ void Engine::run(std::int64_t nsteps) {
     ~TimingScope() { flag = false; }
   } timing_scope(timing_active_, timing_);
   const double t_run = timing_active_ ? phase_clock_s() : 0.0;
+  fluid_interval_used_ = 1;
   refresh_rotation_kinds();
   if (!forces_valid_) evaluate_forces(false);
   if (pos_at_build_.size() != 3 * static_cast<std::size_t>(bodies_.size())) rebuild_neighbours();
@@ -707,14 +730,25 @@ void Engine::run(std::int64_t nsteps) {
     lean_steps(nsteps);
     if (timing_active_) phase_.fused_s += (phase_clock_s() - t0) - (phase_.neighbour_s - nb0);
   } else {
+    // the fluid's update interval k: force level m0 + s + 1 evaluates the fluid when s is a
+    // multiple of k (predicted to the middle of the levels it serves, up to the run's last one
+    // exclusive) and at the run's last level exactly; level m0 came exact from before the run
+    const std::int64_t k_fluid = fluid_interval_for_run();
     for (std::int64_t s = 0; s < nsteps; ++s) {
       compute_pair_forces(true);
       const bool last = (s + 1 == nsteps);
+      if (k_fluid > 1) {
+        fluid_refresh_ = last || s % k_fluid == 0;
+        const std::int64_t served = std::min(k_fluid, nsteps - s - 1);
+        fluid_tau_ = (fluid_refresh_ && !last) ? 0.5 * static_cast<double>(served - 1) * dt_ : 0.0;
+      }
       // gather, second half kick, and (unless last) the next step's first half kick and drift
       timed_body_pass(true, true, true, !last);
       ++step_;
       time_s_ += dt_;
     }
+    fluid_refresh_ = true;
+    fluid_tau_ = 0.0;
   }
   forces_valid_ = true;
   if (timing_active_) {

@@ -208,6 +208,9 @@ class Engine {
   // Station and offset of every floe at its current position.
   void floe_stations(double* station, double* offset);
   const FluidStep& fluid() const { return fluid_; }
+  // the fluid loads' update interval (steps) the last run used: FluidSettings::update_interval,
+  // capped at 5 % of the fluid modes' stable step (1 with the fluid off)
+  std::int64_t fluid_interval_used() const { return fluid_interval_used_; }
 
  private:
   void init_from_config();
@@ -267,6 +270,14 @@ class Engine {
   std::vector<std::uint8_t> rot_iso_;  // 1: isotropic inertia, omega = L / I
 
   FluidStep fluid_;  // fluid loads, flow field, horizontal hold
+  // the body pass's fluid load: evaluated (at the state predicted fluid_tau_ s ahead) or held
+  // from the last evaluation (FluidSettings::update_interval; set by run())
+  bool fluid_refresh_ = true;
+  double fluid_tau_ = 0.0;
+  std::int64_t fluid_interval_used_ = 1;
+  // the update interval of a run: the setting, capped at this share of the fluid modes' step
+  static constexpr double kFluidIntervalShare = 0.05;
+  std::int64_t fluid_interval_for_run();
   // shape-aware laws: per-pair state (pairs x law_->pair_state_width()), structures
   std::vector<double> pair_state_;
   StructureState structures_;

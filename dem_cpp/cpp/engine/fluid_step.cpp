@@ -7,6 +7,7 @@
 
 #include "bodies/mass_properties.hpp"
 #include "engine/engine.hpp"
+#include "integrators/rotation.hpp"
 
 namespace floejam::dem {
 
@@ -47,6 +48,9 @@ void FluidStep::set_settings(const FluidSettings& s, double gravity_z) {
     throw std::invalid_argument("set_fluid: drag coefficients must be finite and >= 0");
   if (!(k.radiation_damping_scale >= 0.0) || !std::isfinite(k.radiation_damping_scale))
     throw std::invalid_argument("set_fluid: radiation_damping_scale must be finite and >= 0");
+  if (s.update_interval < 1 || s.update_interval > 10000)
+    throw std::invalid_argument("set_fluid: update_interval must be a whole number of steps from 1 to 10000, got " +
+                                std::to_string(s.update_interval));
   if (s.enabled && !(gravity_z < 0.0))
     throw std::invalid_argument("set_fluid: fluid forces need the engine's gravity to point down z (gravity z < 0), got " +
                                 num(gravity_z));
@@ -92,7 +96,7 @@ double FluidStep::shielded_fraction(std::int64_t i, const BodyStore& b, const Pa
 }
 
 void FluidStep::add_floe_load(std::int64_t i, const BodyStore& b, const double* vel, const double* omega, double t,
-                              const PairView& pairs, V3* F, V3* T) {
+                              const PairView& pairs, V3* F, V3* T, double tau, V3 prev_force, V3 prev_torque) {
   double* kf = kick_factor.data() + 6 * i;
   if (b.fixed[i]) {
     store3(force.row(i), V3{});
@@ -100,8 +104,24 @@ void FluidStep::add_floe_load(std::int64_t i, const BodyStore& b, const double* 
     store3(drag_force.row(i), V3{});
     return;
   }
-  const double* x = b.pos.row(i);
-  const FlowSample fs = flow_.sample(x[0], x[1], t, &segment_hint[i]);
+  fluid::FloeState st;
+  st.centre = load3(b.pos.row(i));
+  st.velocity = load3(vel + 3 * i);
+  st.omega = load3(omega + 3 * i);
+  for (int d = 0; d < 4; ++d) st.quat[d] = b.quat.row(i)[d];
+  if (tau != 0.0) {  // the state in the middle of the steps this evaluation serves
+    const Quat q0{st.quat[0], st.quat[1], st.quat[2], st.quat[3]};
+    kick_scaled(i, st.quat, &prev_force, &prev_torque);
+    const V3 acc = b.inv_mass[i] * prev_force;
+    const V3 alpha = angular_velocity(q0, prev_torque, b.inv_inertia.row(i), false);  // I^-1 T, space frame
+    st.centre = st.centre + tau * st.velocity + (0.5 * tau * tau) * acc;
+    const Quat q = qmul(rotation_quat(tau * st.omega + (0.5 * tau * tau) * alpha), q0);
+    st.quat[0] = q.w; st.quat[1] = q.x; st.quat[2] = q.y; st.quat[3] = q.z;
+    st.velocity = st.velocity + tau * acc;
+    st.omega = st.omega + tau * alpha;
+    t += tau;
+  }
+  const FlowSample fs = flow_.sample(st.centre.x, st.centre.y, t, &segment_hint[i]);
   station[i] = fs.station_m;
   offset[i] = fs.offset_m;
   const V3 tangent{fs.tx, fs.ty, 0.0};
@@ -114,11 +134,6 @@ void FluidStep::add_floe_load(std::int64_t i, const BodyStore& b, const double* 
   flow.water_acceleration = fs.velocity_rate_m_s2 * tangent;
   const fluid::FluidConfig& kc = settings_.kernel;
   flow.shielded_fraction = (settings_.shielding && (kc.drag || kc.rotational_drag)) ? shielded_fraction(i, b, pairs) : 0.0;
-  fluid::FloeState st;
-  st.centre = load3(x);
-  st.velocity = load3(vel + 3 * i);
-  st.omega = load3(omega + 3 * i);
-  for (int d = 0; d < 4; ++d) st.quat[d] = b.quat.row(i)[d];
   fluid::FluidConfig cfg = kc;
   cfg.ice_density_kg_m3 = b.density[i];
   const FloeShape shape{b.core_radius[i], b.dilation[i]};
@@ -135,6 +150,21 @@ void FluidStep::add_floe_load(std::int64_t i, const BodyStore& b, const double* 
   }
   *F = *F + ld.force;
   *T = *T + ld.moment;
+}
+
+void FluidStep::kick_scaled(std::int64_t i, const double* quat, V3* F, V3* T) const {
+  if (settings_.enabled && settings_.kernel.added_mass) {
+    const double* kf = kick_factor.data() + 6 * i;
+    const fluid::BodyAxes ax = fluid::body_axes(quat);
+    const V3 f = *F, tq = *T;
+    *F = (kf[0] * dot(f, ax.ex)) * ax.ex + (kf[1] * dot(f, ax.ey)) * ax.ey + (kf[2] * dot(f, ax.ez)) * ax.ez;
+    *T = (kf[3] * dot(tq, ax.ex)) * ax.ex + (kf[4] * dot(tq, ax.ey)) * ax.ey + (kf[5] * dot(tq, ax.ez)) * ax.ez;
+  }
+  if (hold_) {
+    F->x = F->y = 0.0;
+    const V3 ez = fluid::body_axes(quat).ez;
+    *T = *T - dot(*T, ez) * ez;
+  }
 }
 
 void FluidStep::kick_load(std::int64_t i, const double* quat, V3* F, V3* T, double* v, double* L) const {

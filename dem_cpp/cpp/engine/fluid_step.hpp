@@ -29,6 +29,12 @@ struct FluidSettings {
   fluid::FluidConfig kernel;            // term switches, densities, coefficients, convention, regime
   bool vertical_water_velocity = true;  // d(stage)/dt in the water velocity (seed step 6)
   bool shielding = true;                // no drag on the plan area resting on a floe beneath
+  // The fluid loads evaluated every `update_interval` steps of a run and held in between, each
+  // evaluation at the floe's state predicted to the middle of the steps it serves (position
+  // moved by v tau, orientation turned by omega tau, the flow sampled at t + tau). The first
+  // and the last force level of every run are evaluated exactly (tau = 0), so a run resumed
+  // from a snapshot at a run boundary repeats the uninterrupted one. 1: every step (exact).
+  int update_interval = 1;
 };
 
 // The engine's pair list as the shielding estimate reads it (touching pairs of each floe).
@@ -58,9 +64,22 @@ class FluidStep {
   // Sizes the per-floe arrays (new rows: no fluid load, kick factors 1, search hint unset).
   void resize(std::int64_t n);
 
+  // Evaluates floe i's fluid load at time t, stores it and adds it to force and torque. With
+  // tau > 0 the state is first predicted tau seconds ahead from the rates of the last force
+  // level, `prev_force` and `prev_torque` (the total load before the kick's scaling, which this
+  // applies): v + a tau, omega + alpha tau, the position and orientation moved by the mean rates.
   void add_floe_load(std::int64_t i, const BodyStore& b, const double* vel, const double* omega, double t,
-                     const PairView& pairs, V3* force, V3* torque);
+                     const PairView& pairs, V3* force, V3* torque, double tau = 0.0, V3 prev_force = {},
+                     V3 prev_torque = {});
+  // Adds the fluid load stored by the last evaluation (the held load between evaluations).
+  void add_held_load(std::int64_t i, V3* force, V3* torque) const {
+    *force = *force + load3(this->force.row(i));
+    *torque = *torque + load3(this->torque.row(i));
+  }
   void kick_load(std::int64_t i, const double* quat, V3* force, V3* torque, double* vel, double* ang_mom) const;
+  // What kick_load makes of a force and torque (the added mass's scaling and the hold), without
+  // touching the velocities.
+  void kick_scaled(std::int64_t i, const double* quat, V3* force, V3* torque) const;
 
   // Shielded share of floe i's plan area: the plan overlap with the touching floes beneath it
   // (centre lower by more than the thinner floe's half thickness), summed and capped at 1.

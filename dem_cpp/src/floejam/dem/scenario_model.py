@@ -426,7 +426,33 @@ def fluid_switches(data: Mapping) -> dict:
         "added_mass": _flag(data, "fluid.added_mass", True),
         "radiation_damping": _flag(data, "fluid.radiation_damping", True),
         "vertical_water_velocity": _flag(data, "fluid.vertical_drag", True),
+        "update_interval_s": _interval(data, "fluid.update_interval_s", FLUID_UPDATE_INTERVAL_S),
     }
+
+
+#: Default time between the fluid loads' evaluations (s; scenario key fluid.update_interval_s).
+FLUID_UPDATE_INTERVAL_S = 0.01
+
+
+def _interval(data: Mapping, dotted: str, default: float) -> float:
+    v = _num(data, dotted, default)
+    if not 0.0 <= v <= 1.0:
+        raise ScenarioInputError(f"{dotted} = {v!r}, expected a time from 0 to 1 s")
+    return v
+
+
+def fluid_update_steps(interval_s: float, dt_s: float) -> int:
+    """The fluid update interval in whole steps of ``dt_s`` (rounded down, at least 1)."""
+    if interval_s <= 0.0:
+        return 1
+    return max(1, int(math.floor(interval_s / dt_s * (1.0 + 1e-12))))
+
+
+def engine_fluid_settings(fluid: Mapping, dt_s: float) -> dict:
+    """The scenario's fluid switches as ``Engine.set_fluid`` takes them at the step ``dt_s``."""
+    out = {k: v for k, v in fluid.items() if k != "update_interval_s"}
+    out["update_interval"] = fluid_update_steps(float(fluid.get("update_interval_s", 0.0)), dt_s)
+    return out
 
 
 # ------------------------------------------------------------------ the model
@@ -553,7 +579,7 @@ class DemModel:
         eng = self.engine
         _require(eng, "set_centerline", "the centerline the fluid forces follow")(
             np.ascontiguousarray(self.reach.centerline.xy))
-        _require(eng, "set_fluid", "the fluid-force settings")(**self.fluid)
+        _require(eng, "set_fluid", "the fluid-force settings")(**engine_fluid_settings(self.fluid, eng.dt_s))
 
     # ------------------------------------------------------------ ICE_PLACED
     #: Engine methods floes need, beyond the engine's first part (docs/dem.md): what they do.

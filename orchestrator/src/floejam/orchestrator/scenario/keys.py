@@ -248,6 +248,11 @@ ENTRIES: tuple[Key | Table, ...] = (
         "pitch.", default=True),
     Key("fluid.vertical_drag", BOOL, "Vertical drag from the water's vertical velocity estimated "
         "from d(stage)/dt (seed spin-up step 6).", default=True),
+    Key("fluid.update_interval_s", FLOAT, "Time between evaluations of the fluid loads, in whole "
+        "DEM steps (rounded down; capped at 5% of the floes' fastest heave or tilt step). In "
+        "between, the loads are held, each evaluation taken at the floe's state predicted to the "
+        "middle of the steps it serves, so the error is second order in the interval "
+        "(docs/performance.md measures it). 0: every step.", "s", default=0.01, ge=0, le=1.0),
 
     # ------------------------------------------------------------------ spinup
     Table("spinup", "Criteria and timeouts of the spin-up state machine (DESIGN section 6, seed "
