@@ -20,6 +20,7 @@ and piers). Shares are of the CPU time of one full step.
 
     python bench/dem_scene_cost.py --threads 1 2 --shares --json
     python bench/dem_scene_cost.py --compare-full 10   # the closed form against the full computation
+    python bench/dem_scene_cost.py --compare-interval 10   # the fluid's update interval against every step
 """
 
 from __future__ import annotations
@@ -161,6 +162,57 @@ def compare_full(data: dict, windows: int) -> dict:
     return out
 
 
+def interval_run(data: dict, windows: int, interval_s: float, nudge_m_s: float = 0.0) -> dict:
+    """The scene over `windows` 1 s windows with the fluid's update interval `interval_s` (0:
+    every step); `nudge_m_s` adds that much to the first floe's x velocity after placement (the
+    chaos baseline: how far a rounding-size change alone carries the floes)."""
+    model = sm.DemModel(data, "two_piers", threads=1)
+    model.fluid = {**model.fluid, "update_interval_s": interval_s}
+    flow = steady_flow(model, data)
+    model.place_floes(flow["stage_m"])
+    e = model.engine
+    if nudge_m_s:
+        v = np.array(e.velocities)
+        v[0, 0] += nudge_m_s
+        e.set_velocities(v)
+    impulse, stats = 0.0, None
+    c0 = cpu_s()
+    for _ in range(windows):
+        model.advance(flow, flow, 1.0, hold_horizontal=False)
+        impulse += float(np.sum(model.pier_loads()["impulse_Ns"]))
+    cpu = cpu_s() - c0
+    stats = model.ice_statistics(flow, 1.0, False)
+    return {"cpu_s": cpu, "x": np.array(e.positions), "v": np.array(e.velocities), "f": np.array(e.fluid_forces),
+            "impulse_Ns": impulse, "drag_N": float(np.sum(stats["water_drag_per_length_Npm"])),
+            "mean_speed_m_s": float(np.mean(np.linalg.norm(np.array(e.velocities)[:, :2], axis=1))),
+            "interval_used": int(e.fluid_interval_used), "dt_s": float(e.dt_s)}
+
+
+def compare_interval(data: dict, windows: int, interval_s: float) -> dict:
+    """The fluid's update interval against the exact computation (every step) on the scene, beside
+    the difference a 1e-12 m/s nudge of one floe makes to the exact run (the chaos baseline)."""
+    runs = {"interval": interval_run(data, windows, interval_s), "every_step": interval_run(data, windows, 0.0),
+            "every_step_nudged": interval_run(data, windows, 0.0, 1e-12)}
+    ref = runs["every_step"]
+    out = {"windows": windows, "interval_s": interval_s, "interval_steps": runs["interval"]["interval_used"],
+           "dt_s": ref["dt_s"], "floes": int(ref["x"].shape[0])}
+    for name in ("interval", "every_step_nudged"):
+        r = runs[name]
+        out[name] = {
+            "max_position_difference_m": float(np.max(np.abs(r["x"] - ref["x"]))),
+            "median_position_difference_m": float(np.median(np.linalg.norm(r["x"] - ref["x"], axis=1))),
+            "max_height_difference_m": float(np.max(np.abs(r["x"][:, 2] - ref["x"][:, 2]))),
+            "max_velocity_difference_m_s": float(np.max(np.abs(r["v"] - ref["v"]))),
+            "max_fluid_force_difference_rel": float(np.max(np.abs(r["f"] - ref["f"])) / np.max(np.abs(ref["f"]))),
+            "pier_impulse_rel": (r["impulse_Ns"] - ref["impulse_Ns"]) / ref["impulse_Ns"] if ref["impulse_Ns"] else None,
+            "section_drag_rel": (r["drag_N"] - ref["drag_N"]) / ref["drag_N"] if ref["drag_N"] else None,
+            "mean_speed_rel": (r["mean_speed_m_s"] - ref["mean_speed_m_s"]) / ref["mean_speed_m_s"],
+        }
+    out["cpu_s"] = {k: r["cpu_s"] for k, r in runs.items()}
+    out["speedup_cpu"] = ref["cpu_s"] / runs["interval"]["cpu_s"]
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "default.toml")
@@ -172,9 +224,16 @@ def main() -> int:
     ap.add_argument("--share-steps", type=int, default=300)
     ap.add_argument("--compare-full", type=int, default=0, metavar="WINDOWS",
                     help="only compare the closed-form hydrostatics with the full computation over WINDOWS windows")
+    ap.add_argument("--compare-interval", type=int, default=0, metavar="WINDOWS",
+                    help="only compare the fluid's update interval (the scenario's, fluid.update_interval_s) "
+                         "with the fluid evaluated every step over WINDOWS windows")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     data = load(a.scenario)
+    if a.compare_interval:
+        interval = sm.fluid_switches(data)["update_interval_s"]
+        print(json.dumps(compare_interval(data, a.compare_interval, interval)), flush=True)
+        return 0
     if a.compare_full:
         print(json.dumps(compare_full(data, a.compare_full)), flush=True)
         return 0

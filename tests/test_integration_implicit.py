@@ -134,7 +134,8 @@ def test_a_window_that_cannot_converge_stops_the_run_at_the_maximum(run_support,
     reason = (tmp_path / "out" / "FAILED").read_text()
     assert "did not converge in 2 implicit iterations (tolerance 1e-12)" in reason
     # both iterations measured (the window has a predictor), each with the field that decided
-    assert re.search(r"largest residual by iteration: 0: \S+ \([a-z_]+\.[a-z_]+\), "
-                     r"1: \S+ \([a-z_]+\.[a-z_]+\)\n?$", reason), reason
+    # (field names may hold digits: ice_statistics.submerged_envelope_area_m2)
+    assert re.search(r"largest residual by iteration: 0: \S+ \([a-z_]+\.[a-z0-9_]+\), "
+                     r"1: \S+ \([a-z_]+\.[a-z0-9_]+\)\n?$", reason), reason
     assert "did not converge in 2 implicit iterations" in err
     assert run_support.complete_looking(tmp_path / "out") == []

@@ -93,6 +93,7 @@ std::unique_ptr<ContactLaw> make_seed_law(const std::map<std::string, double>& p
     throw std::invalid_argument("contact law '" + law + "': parameter 'manifold_release_rad' must be >= 'manifold_tilt_rad'");
   sp.fast_path = p.at("fast_path") != 0.0;
   sp.face_manifold = p.at("face_manifold") != 0.0;
+  sp.slab_test = p.at("slab_test") != 0.0;
   return std::make_unique<SeedLaw>(sp);
 }
 
@@ -131,6 +132,7 @@ const std::vector<LawEntry>& contact_law_registry() {
            {"manifold_release_rad", "rad", "a manifold pair returns to one point above this tilt (negative: 1.4 x manifold_tilt_rad)", false, -1.0},
            {"fast_path", "0|1", "1 allows the nearly-parallel closed form of the floe-floe distance within its proven bound", false, 0.0},
            {"face_manifold", "0|1", "0 makes every contact a single point (no face manifold), for comparison", false, 1.0},
+           {"slab_test", "0|1", "1 skips the geometry of untouching pairs whose floes lie in separate horizontal slabs (the same results; 0 for comparison)", false, 1.0},
        },
        make_seed_law},
   };

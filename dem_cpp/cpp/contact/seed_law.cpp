@@ -27,7 +27,8 @@ std::map<std::string, double> SeedLaw::parameters() const {
           {"manifold_tilt_rad", p_.manifold_tilt_rad},
           {"manifold_release_rad", p_.manifold_release_rad},
           {"fast_path", p_.fast_path ? 1.0 : 0.0},
-          {"face_manifold", p_.face_manifold ? 1.0 : 0.0}};
+          {"face_manifold", p_.face_manifold ? 1.0 : 0.0},
+          {"slab_test", p_.slab_test ? 1.0 : 0.0}};
 }
 
 ContactEnergy SeedLaw::stored_energy(double, const double*) const { return {}; }
@@ -122,6 +123,16 @@ void SeedLaw::compute_pairs(const PairBatch& bt) const {
   // bounding spheres (most are apart) and keeps the others, which the second loop computes; each
   // pair is computed as it would be in one loop, so the results are the same.
   constexpr std::int64_t kBlock = 256;
+  constexpr double kSlabMargin = 1e-5;
+  const bool slab = p.slab_test;
+  const double* const quat = bt.quat;
+  const double* const core = bt.core_radius;
+  const double* const dil = bt.dilation;
+  auto z_half_extent = [&](int b) {
+    const double* q = quat + 4 * b;
+    const double az = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]);  // z component of the floe axis
+    return dil[b] + core[b] * std::sqrt(std::max(0.0, 1.0 - az * az));
+  };
   const std::int64_t n_blocks = (n_pairs + kBlock - 1) / kBlock;
 #pragma omp parallel for schedule(dynamic, 1)
   for (std::int64_t blk = 0; blk < n_blocks; ++blk) {
@@ -140,6 +151,15 @@ void SeedLaw::compute_pairs(const PairBatch& bt) const {
           clear_state(pair_state + kSeedPairWidth * k);
         }
         continue;
+      }
+      // A pair not touching whose solids lie in separate horizontal slabs (a floe resting
+      // above another's layer, a layer dropped on a layer) ends as the second loop would end it:
+      // a floe spans R2 + R1 sin(tilt) about its centre in z. The margin is ten times the
+      // largest distance error the geometry allows itself (the fast path's 1e-6 m), so the
+      // second loop would find these apart too.
+      if (slab && !touching[k]) {
+        const double adz = std::fabs(del.z);  // the thicknesses first: no square root for coplanar floes
+        if (adz > dil[i] + dil[j] + kSlabMargin && adz > z_half_extent(i) + z_half_extent(j) + kSlabMargin) continue;
       }
       near_k[n_near] = k;
       near_del[n_near] = del;

@@ -33,6 +33,7 @@ struct SeedLawParams {
   double manifold_release_rad = 0.07;  // above it a single point; blended between
   bool fast_path = false;        // nearly-parallel closed form of the floe-floe distance
   bool face_manifold = true;     // false: every contact is a single point (for comparison)
+  bool slab_test = true;         // skip untouching pairs in separate horizontal slabs (same results)
 };
 
 // Per-point state: the stored tangential force (space frame) and whether the point is active.

@@ -473,7 +473,9 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
   const std::int64_t* ostart = pairs_.owner_start.data();
   const std::int64_t* pstart = pairs_.partner_start.data();
   const std::int64_t* ppair = pairs_.partner_pair.data();
-  const std::int64_t nw = static_cast<std::int64_t>(walls_.size());
+  // the seed law's walls are structure contacts (compute_structure_forces); its compute_wall
+  // never touches, so the wall loop below would only rewrite zeros
+  const std::int64_t nw = seed_law_ ? 0 : static_cast<std::int64_t>(walls_.size());
   const V3 g = load3(cfg_.gravity);
   const bool structures = !structures_.force.empty();  // the seed law's structure contacts
   const double* s_force = structures_.force.data();
@@ -510,8 +512,10 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
   // always refreshes it), the same values as refreshing it every step.
   // Likewise the gathered force and torque: such a pass uses them itself and the next pass
   // gathers them again, so only the pass that ends the run stores them.
-  const bool skip_omega = sync_eval && kick_drift && kick_end && !fluid_extras;
-  const bool store_ft = !(skip_omega && gather);
+  // (the fluid reads the evaluation velocities too; its prediction over an update interval
+  // reads the stored force and torque of the level before, so they are stored with the fluid on)
+  const bool skip_omega = sync_eval && kick_drift && kick_end;
+  const bool store_ft = !(skip_omega && gather) || fluid_extras;
   const bool g_zero = g.x == 0.0 && g.y == 0.0 && g.z == 0.0;  // m g is then +0, added without reading m
 #pragma omp parallel for schedule(static) reduction(max : maxd)
   for (std::int64_t i = 0; i < n; ++i) {

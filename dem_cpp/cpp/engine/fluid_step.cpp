@@ -152,14 +152,28 @@ void FluidStep::add_floe_load(std::int64_t i, const BodyStore& b, const double* 
   *T = *T + ld.moment;
 }
 
-void FluidStep::kick_scaled(std::int64_t i, const double* quat, V3* F, V3* T) const {
-  if (settings_.enabled && settings_.kernel.added_mass) {
-    const double* kf = kick_factor.data() + 6 * i;
-    const fluid::BodyAxes ax = fluid::body_axes(quat);
-    const V3 f = *F, tq = *T;
-    *F = (kf[0] * dot(f, ax.ex)) * ax.ex + (kf[1] * dot(f, ax.ey)) * ax.ey + (kf[2] * dot(f, ax.ez)) * ax.ez;
-    *T = (kf[3] * dot(tq, ax.ex)) * ax.ex + (kf[4] * dot(tq, ax.ey)) * ax.ey + (kf[5] * dot(tq, ax.ez)) * ax.ez;
+namespace {
+
+// R diag(k) R^T applied to f and t, R the body axes of quat: with equal factors on the two disk
+// axes (every floe: the added mass and inertia are axisymmetric) only the symmetry axis is
+// needed, k0 f + (k2 - k0) (f . a) a; otherwise the three axes.
+void scale_on_body_axes(const double* kf, const double* quat, V3* F, V3* T) {
+  const V3 f = *F, tq = *T;
+  if (kf[0] == kf[1] && kf[3] == kf[4]) {
+    const V3 a = body_z_axis(Quat{quat[0], quat[1], quat[2], quat[3]});
+    *F = kf[0] * f + ((kf[2] - kf[0]) * dot(f, a)) * a;
+    *T = kf[3] * tq + ((kf[5] - kf[3]) * dot(tq, a)) * a;
+    return;
   }
+  const fluid::BodyAxes ax = fluid::body_axes(quat);
+  *F = (kf[0] * dot(f, ax.ex)) * ax.ex + (kf[1] * dot(f, ax.ey)) * ax.ey + (kf[2] * dot(f, ax.ez)) * ax.ez;
+  *T = (kf[3] * dot(tq, ax.ex)) * ax.ex + (kf[4] * dot(tq, ax.ey)) * ax.ey + (kf[5] * dot(tq, ax.ez)) * ax.ez;
+}
+
+}  // namespace
+
+void FluidStep::kick_scaled(std::int64_t i, const double* quat, V3* F, V3* T) const {
+  if (settings_.enabled && settings_.kernel.added_mass) scale_on_body_axes(kick_factor.data() + 6 * i, quat, F, T);
   if (hold_) {
     F->x = F->y = 0.0;
     const V3 ez = fluid::body_axes(quat).ez;
@@ -172,13 +186,8 @@ void FluidStep::kick_load(std::int64_t i, const double* quat, V3* F, V3* T, doub
     const double* kf = kick_factor.data() + 6 * i;
     bool unit = true;
     for (int d = 0; d < 6; ++d) unit = unit && kf[d] == 1.0;
-    if (!unit) {
-      // (m + m_a) is diagonal on the body axes: scale each body component of F (and of T)
-      const fluid::BodyAxes ax = fluid::body_axes(quat);
-      const V3 f = *F, tq = *T;
-      *F = (kf[0] * dot(f, ax.ex)) * ax.ex + (kf[1] * dot(f, ax.ey)) * ax.ey + (kf[2] * dot(f, ax.ez)) * ax.ez;
-      *T = (kf[3] * dot(tq, ax.ex)) * ax.ex + (kf[4] * dot(tq, ax.ey)) * ax.ey + (kf[5] * dot(tq, ax.ez)) * ax.ez;
-    }
+    // (m + m_a) is diagonal on the body axes: scale each body component of F (and of T)
+    if (!unit) scale_on_body_axes(kf, quat, F, T);
   }
   if (hold_) {
     // vertical motion only, and no turning about the floe's own axis

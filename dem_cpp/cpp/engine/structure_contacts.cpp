@@ -260,6 +260,18 @@ void Engine::compute_structure_forces(bool update_history) {
       }
       const V3 x = load3(bodies_.pos.row(i));
       const double R1 = bodies_.core_radius[i], R2 = bodies_.dilation[i], r = bodies_.radius[i];
+      // a floe farther from every wall than its bounding radius (plane_candidates' own first
+      // test) and near no pier or triangle has no candidate: no force and no history
+      bool far = true;
+      for (std::int64_t w = 0; w < nw && far; ++w) far = dot(x - walls_[w].point, walls_[w].normal) >= r;
+      if (!S.grid.empty()) {
+        S.grid.query(x - V3{r, r, r}, x + V3{r, r, r}, &pier_hits, &tri_hits);
+        far = far && pier_hits.empty() && tri_hits.empty();
+      }
+      if (far) {
+        hist.clear();
+        continue;  // S.force, S.torque: zero already
+      }
       const Quat qi = load4(bodies_.quat.row(i));
       const geometry::CoreDisk A(x, rotate(qi, V3{0.0, 0.0, 1.0}), R1);
       const V3 ex = rotate(qi, V3{1.0, 0.0, 0.0}), ey = rotate(qi, V3{0.0, 1.0, 0.0});
@@ -267,8 +279,7 @@ void Engine::compute_structure_forces(bool update_history) {
       groups.clear();
       for (std::int64_t w = 0; w < nw; ++w)
         plane_candidates(walls_[w], static_cast<std::int32_t>(w), A, ex, ey, R2, r, p, &cand, &groups);
-      if (!S.grid.empty()) {
-        S.grid.query(x - V3{r, r, r}, x + V3{r, r, r}, &pier_hits, &tri_hits);
+      if (!S.grid.empty()) {  // pier_hits, tri_hits: queried above
         for (std::int32_t k : pier_hits) {
           const Pier& pr = S.piers[k];
           const geometry::Segment seg = pr.axis();

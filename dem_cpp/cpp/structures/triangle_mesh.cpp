@@ -79,7 +79,8 @@ void StructureGrid::query(V3 lo, V3 hi, std::vector<std::int32_t>* piers, std::v
   const double l[3] = {lo.x, lo.y, lo.z}, h[3] = {hi.x, hi.y, hi.z};
   std::int64_t i0, i1, j0, j1;
   cell_range(l, h, &i0, &i1, &j0, &j1);
-  std::vector<std::int32_t> hits;
+  thread_local std::vector<std::int32_t> hits;  // scratch: no allocation per query once grown
+  hits.clear();
   for (std::int64_t j = j0; j <= j1; ++j)
     for (std::int64_t i = i0; i <= i1; ++i)
       for (std::int64_t q = start_[j * nx_ + i]; q < start_[j * nx_ + i + 1]; ++q) {
