@@ -176,6 +176,8 @@ def engine_for(layout, length, width, threads, law, snap, **fluid) -> dem.Engine
         # and the flow window: they are set again
         eng.restore(snap)
         set_flow(eng, length, width, **fluid)
+        if "update_interval" not in fluid and fluid.get("enabled", True):
+            eng.set_fluid(update_interval=fluid_update_steps(FLUID_INTERVAL_S[0], eng.dt_s))
     return eng
 
 

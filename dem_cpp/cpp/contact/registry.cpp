@@ -94,6 +94,7 @@ std::unique_ptr<ContactLaw> make_seed_law(const std::map<std::string, double>& p
   sp.fast_path = p.at("fast_path") != 0.0;
   sp.face_manifold = p.at("face_manifold") != 0.0;
   sp.slab_test = p.at("slab_test") != 0.0;
+  sp.warm_rims = p.at("warm_rims") != 0.0;
   return std::make_unique<SeedLaw>(sp);
 }
 
@@ -133,6 +134,7 @@ const std::vector<LawEntry>& contact_law_registry() {
            {"fast_path", "0|1", "1 allows the nearly-parallel closed form of the floe-floe distance within its proven bound", false, 0.0},
            {"face_manifold", "0|1", "0 makes every contact a single point (no face manifold), for comparison", false, 1.0},
            {"slab_test", "0|1", "1 skips the geometry of untouching pairs whose floes lie in separate horizontal slabs (the same results; 0 for comparison)", false, 1.0},
+           {"warm_rims", "0|1", "1 starts a touching pair's rim-to-rim closest-point search from the last step's pair (results the same to rounding; 0 for comparison)", false, 1.0},
        },
        make_seed_law},
   };

@@ -28,7 +28,8 @@ std::map<std::string, double> SeedLaw::parameters() const {
           {"manifold_release_rad", p_.manifold_release_rad},
           {"fast_path", p_.fast_path ? 1.0 : 0.0},
           {"face_manifold", p_.face_manifold ? 1.0 : 0.0},
-          {"slab_test", p_.slab_test ? 1.0 : 0.0}};
+          {"slab_test", p_.slab_test ? 1.0 : 0.0},
+          {"warm_rims", p_.warm_rims ? 1.0 : 0.0}};
 }
 
 ContactEnergy SeedLaw::stored_energy(double, const double*) const { return {}; }
@@ -124,6 +125,7 @@ void SeedLaw::compute_pairs(const PairBatch& bt) const {
   // pair is computed as it would be in one loop, so the results are the same.
   constexpr std::int64_t kBlock = 256;
   constexpr double kSlabMargin = 1e-5;
+  constexpr double kRimAngleOffset = 8.0;  // rim angles wrapped to [-pi, pi]: stored + 8, never 0
   const bool slab = p.slab_test;
   const double* const quat = bt.quat;
   const double* const core = bt.core_radius;
@@ -217,7 +219,20 @@ void SeedLaw::compute_pairs(const PairBatch& bt) const {
           }
         }
         if (share < 1.0) {
-          const geometry::ContactGeometry g = geometry::floe_floe_contact(A, B, R2a, R2b, gopt);
+          // a persisting contact's last rim-to-rim pair seeds this step's (stored in [10] and
+          // [11] as t + 8 and s + 8, so that a cleared state, all zeros, holds none)
+          double ang[2] = {NAN, NAN};
+          if (p.warm_rims && touching[k] && st[10] != 0.0) {
+            ang[0] = st[10] - kRimAngleOffset;
+            ang[1] = st[11] - kRimAngleOffset;
+          }
+          const geometry::ContactGeometry g = geometry::floe_floe_contact(A, B, R2a, R2b, gopt, ang);
+          if (p.warm_rims && bt.update_history) {
+            const bool rim = std::isfinite(ang[0]) && std::isfinite(ang[1]);
+            constexpr double kTwoPi = 6.283185307179586;
+            st[10] = rim ? std::remainder(ang[0], kTwoPi) + kRimAngleOffset : 0.0;
+            st[11] = rim ? std::remainder(ang[1], kTwoPi) + kRimAngleOffset : 0.0;
+          }
           single.count = 1;
           single.normal = g.normal;
           single.overlap[0] = R2a + R2b - g.distance_m;

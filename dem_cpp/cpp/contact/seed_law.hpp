@@ -34,6 +34,7 @@ struct SeedLawParams {
   bool fast_path = false;        // nearly-parallel closed form of the floe-floe distance
   bool face_manifold = true;     // false: every contact is a single point (for comparison)
   bool slab_test = true;         // skip untouching pairs in separate horizontal slabs (same results)
+  bool warm_rims = true;         // a touching pair's rim-to-rim search starts from its last pair
 };
 
 // Per-point state: the stored tangential force (space frame) and whether the point is active.
@@ -41,7 +42,8 @@ constexpr int kSeedPointWidth = 4;
 // Per-pair state of the seed law (PairBatch::pair_state):
 //   [0] share of the face manifold, [1..3] the manifold's normal at the last evaluation,
 //   [4] normal spring energy, [5] tangential spring energy, [6] largest overlap, [7..9] the
-//   single point's normal at the last evaluation, [10, 11] unused,
+//   single point's normal at the last evaluation, [10, 11] the rim angles of the last
+//   rim-to-rim closest pair plus 8 (0: none; the warm start of the next step's search),
 //   then 5 points x kSeedPointWidth: the four manifold points and the single point.
 constexpr int kSeedPairHeader = 12;
 constexpr int kSeedPairWidth = kSeedPairHeader + 5 * kSeedPointWidth;

@@ -163,7 +163,15 @@ inline void crossing_rim_seeds(const CoreDisk& A, const CoreDisk& B, Candidate* 
   }
 }
 
-inline ContactGeometry floe_floe_general(const CoreDisk& A, const CoreDisk& B, double R2a, double R2b) {
+// rim_angles (optional, in and out): on entry the rim angles (t on A, s on B) of a rim-to-rim
+// pair to try as the first rim-to-rim seed (NaN: none; the last step's pair of a persisting
+// contact), on return those of the pair taken when it is rim to rim from the closed-form
+// stage (NaN otherwise). A seed changes only where Newton starts: the pair must pass the same
+// checks.
+inline ContactGeometry floe_floe_general(const CoreDisk& A, const CoreDisk& B, double R2a, double R2b,
+                                         double* rim_angles = nullptr) {
+  const double seed_t = rim_angles ? rim_angles[0] : NAN, seed_s = rim_angles ? rim_angles[1] : NAN;
+  if (rim_angles) rim_angles[0] = rim_angles[1] = NAN;
   const double scale = norm(A.c - B.c) + A.R + B.R;
   const double abs_tol = 1e-13 * scale;
   const double cert_tol = 1e-12 * scale + 1e-13;
@@ -185,6 +193,7 @@ inline ContactGeometry floe_floe_general(const CoreDisk& A, const CoreDisk& B, d
       int fa, fb;
       best = parallel_disks_pair(A, B, A.a, &fa, &fb);
     }
+    if (!best.valid && std::isfinite(seed_t) && std::isfinite(seed_s)) best = rim_to_rim(A, B, seed_t, seed_s);
     if (!best.valid)
       best = rim_to_rim(A, B, A.angle_of(A.c + A.in_plane(B.c - A.c)), B.angle_of(B.c + B.in_plane(A.c - B.c)));
     if (!best.valid) crossing_rim_seeds(A, B, &best);
@@ -192,7 +201,13 @@ inline ContactGeometry floe_floe_general(const CoreDisk& A, const CoreDisk& B, d
       out = finish_pair(A, B, best, R2a, R2b);
       out.iterations = 0;
       out.method = kGeneral;
-      if (out.certificate_m <= cert_tol) return out;
+      if (out.certificate_m <= cert_tol) {
+        if (rim_angles) {
+          rim_angles[0] = best.t;
+          rim_angles[1] = best.s;
+        }
+        return out;
+      }
     }
   }
   for (int pass = 0; pass < 2; ++pass) {
@@ -255,12 +270,15 @@ inline bool floe_floe_fast_path(const CoreDisk& A, const CoreDisk& B, double R2a
 }
 
 inline ContactGeometry floe_floe_contact(const CoreDisk& A, const CoreDisk& B, double R2a, double R2b,
-                                         const FloeFloeOptions& opt = {}) {
+                                         const FloeFloeOptions& opt = {}, double* rim_angles = nullptr) {
   if (opt.fast_path && fast_path_bound_m(A, B) <= opt.fast_path_tolerance_m) {
     ContactGeometry r;
-    if (floe_floe_fast_path(A, B, R2a, R2b, &r)) return r;
+    if (floe_floe_fast_path(A, B, R2a, R2b, &r)) {
+      if (rim_angles) rim_angles[0] = rim_angles[1] = NAN;
+      return r;
+    }
   }
-  return floe_floe_general(A, B, R2a, R2b);
+  return floe_floe_general(A, B, R2a, R2b, rim_angles);
 }
 
 }  // namespace floejam::dem::geometry

@@ -12,6 +12,7 @@ namespace floejam::dem::geometry {
 struct Candidate {
   V3 p, q;
   bool valid = false;
+  double t = NAN, s = NAN;  // rim angles of p and q when the candidate is rim to rim
   double d2() const { return norm2(p - q); }
 };
 
@@ -40,12 +41,26 @@ inline Candidate rim_to_plane(const CoreDisk& A, V3 origin, V3 nrm) {
 // outer side of each rim: (q - p) . e_rA >= 0 and (p - q) . e_rB >= 0, to round-off).
 inline Candidate rim_to_rim(const CoreDisk& A, const CoreDisk& B, double t, double s) {
   Candidate c;
-  auto f = [&](double tt, double ss) { return 0.5 * norm2(A.rim(tt) - B.rim(ss)); };
-  double fv = f(t, s);
+  // A rim point and its two derivatives from one cosine and sine (the arithmetic of
+  // CoreDisk::rim, rim_d1 and rim_d2), kept for the next iteration when a trial step is taken.
+  struct RimPoint {
+    double cs, sn;
+    V3 w;  // cos u + sin v
+  };
+  auto at = [](const CoreDisk& D, double tt) {
+    RimPoint r;
+    r.cs = std::cos(tt);
+    r.sn = std::sin(tt);
+    r.w = r.cs * D.u + r.sn * D.v;
+    return r;
+  };
+  RimPoint ra = at(A, t), rb = at(B, s);
+  V3 P = A.c + A.R * ra.w, Q = B.c + B.R * rb.w;
+  double fv = 0.5 * norm2(P - Q);
   bool converged = false;
   for (int it = 0; it < 40; ++it) {
-    const V3 P = A.rim(t), P1 = A.rim_d1(t), P2 = A.rim_d2(t);
-    const V3 Q = B.rim(s), Q1 = B.rim_d1(s), Q2 = B.rim_d2(s);
+    const V3 P1 = A.R * (-ra.sn * A.u + ra.cs * A.v), P2 = -A.R * ra.w;
+    const V3 Q1 = B.R * (-rb.sn * B.u + rb.cs * B.v), Q2 = -B.R * rb.w;
     const V3 D = P - Q;
     const double g1 = dot(D, P1), g2 = -dot(D, Q1);
     const double h11 = dot(P1, P1) + dot(D, P2), h22 = dot(Q1, Q1) - dot(D, Q2), h12 = -dot(P1, Q1);
@@ -61,15 +76,32 @@ inline Candidate rim_to_rim(const CoreDisk& A, const CoreDisk& B, double t, doub
     // keep steps within a quarter turn, then backtrack until f does not increase
     const double mx = std::max(std::fabs(dt), std::fabs(ds));
     if (mx > 0.785) { dt *= 0.785 / mx; ds *= 0.785 / mx; }
-    double lam = 1.0, fn = f(t + dt, s + ds);
-    while (fn > fv && lam > 1e-6) { lam *= 0.5; fn = f(t + lam * dt, s + lam * ds); }
+    double lam = 1.0;
+    RimPoint na = at(A, t + dt), nb = at(B, s + ds);
+    V3 NP = A.c + A.R * na.w, NQ = B.c + B.R * nb.w;
+    double fn = 0.5 * norm2(NP - NQ);
+    while (fn > fv && lam > 1e-6) {
+      lam *= 0.5;
+      na = at(A, t + lam * dt);
+      nb = at(B, s + lam * ds);
+      NP = A.c + A.R * na.w;
+      NQ = B.c + B.R * nb.w;
+      fn = 0.5 * norm2(NP - NQ);
+    }
     if (fn > fv) { converged = std::fabs(g1) + std::fabs(g2) <= 1e-12 * (A.R * A.R + B.R * B.R + fv); break; }
     t += lam * dt; s += lam * ds; fv = fn;
+    // the accepted trial point was evaluated at the same sums t + lam dt, s + lam ds: reused
+    ra = na;
+    rb = nb;
+    P = NP;
+    Q = NQ;
     if (std::fabs(lam * dt) < 1e-14 && std::fabs(lam * ds) < 1e-14) { converged = true; break; }
   }
   if (!converged) return c;
   c.p = A.rim(t);
   c.q = B.rim(s);
+  c.t = t;
+  c.s = s;
   const V3 D = c.p - c.q;
   const double dn = norm(D);
   const double tol = 1e-9 * dn;
