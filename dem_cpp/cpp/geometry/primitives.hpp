@@ -51,7 +51,7 @@ struct CoreDisk {
   // round-off of the subtraction, amplified by 1 / |P_a d|). Returns |P_a d| in *len.
   V3 in_plane_dir(V3 d, double* len) const {
     const double du = dot(d, u), dv = dot(d, v);
-    const double n = std::hypot(du, dv);
+    const double n = std::sqrt(du * du + dv * dv);  // (no overflow at floe scales; hypot is slower)
     *len = n;
     return n > 0.0 ? (du / n) * u + (dv / n) * v : u;
   }
@@ -63,7 +63,10 @@ struct CoreDisk {
     return c + R * e;
   }
   // Support function h(d) = max x . d over the disk.
-  double in_plane_norm(V3 d) const { return std::hypot(dot(d, u), dot(d, v)); }
+  double in_plane_norm(V3 d) const {
+    const double du = dot(d, u), dv = dot(d, v);
+    return std::sqrt(du * du + dv * dv);
+  }
   double support_value(V3 d) const { return dot(c, d) + R * in_plane_norm(d); }
   V3 rim(double t) const { return c + R * (std::cos(t) * u + std::sin(t) * v); }
   V3 rim_d1(double t) const { return R * (-std::sin(t) * u + std::cos(t) * v); }
