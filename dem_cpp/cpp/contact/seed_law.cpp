@@ -228,10 +228,13 @@ void SeedLaw::compute_pairs(const PairBatch& bt) const {
           }
           const geometry::ContactGeometry g = geometry::floe_floe_contact(A, B, R2a, R2b, gopt, ang);
           if (p.warm_rims && bt.update_history) {
-            const bool rim = std::isfinite(ang[0]) && std::isfinite(ang[1]);
-            constexpr double kTwoPi = 6.283185307179586;
-            st[10] = rim ? std::remainder(ang[0], kTwoPi) + kRimAngleOffset : 0.0;
-            st[11] = rim ? std::remainder(ang[1], kTwoPi) + kRimAngleOffset : 0.0;
+            if (std::isfinite(ang[0]) && std::isfinite(ang[1])) {
+              constexpr double kTwoPi = 6.283185307179586;
+              st[10] = std::remainder(ang[0], kTwoPi) + kRimAngleOffset;
+              st[11] = std::remainder(ang[1], kTwoPi) + kRimAngleOffset;
+            } else if (st[10] != 0.0) {  // (a pair on the fast path stores nothing)
+              st[10] = st[11] = 0.0;
+            }
           }
           single.count = 1;
           single.normal = g.normal;
