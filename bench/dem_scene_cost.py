@@ -175,7 +175,7 @@ def interval_run(data: dict, windows: int, interval_s: float, nudge_m_s: float =
         v = np.array(e.velocities)
         v[0, 0] += nudge_m_s
         e.set_velocities(v)
-    impulse, stats = 0.0, None
+    impulse = 0.0
     c0 = cpu_s()
     for _ in range(windows):
         model.advance(flow, flow, 1.0, hold_horizontal=False)

@@ -124,9 +124,15 @@ def build(layout: lay.Layout, length: float, width: float, threads: int, law: st
     if fluid:
         eng.set_fluid(**fluid)
     eng.set_time_step(eng.stable_time_step()["dt_max_s"])
+    set_interval(eng, fluid)
+    return eng
+
+
+def set_interval(eng: dem.Engine, fluid: dict) -> None:
+    """The fluid's update interval (--fluid-interval-s) unless the variant names its own or has
+    the fluid off; a restore drops it with the other fluid settings."""
     if "update_interval" not in fluid and fluid.get("enabled", True):
         eng.set_fluid(update_interval=fluid_update_steps(FLUID_INTERVAL_S[0], eng.dt_s))
-    return eng
 
 
 def set_flow(eng: dem.Engine, length: float, width: float, **fluid) -> None:
@@ -176,8 +182,7 @@ def engine_for(layout, length, width, threads, law, snap, **fluid) -> dem.Engine
         # and the flow window: they are set again
         eng.restore(snap)
         set_flow(eng, length, width, **fluid)
-        if "update_interval" not in fluid and fluid.get("enabled", True):
-            eng.set_fluid(update_interval=fluid_update_steps(FLUID_INTERVAL_S[0], eng.dt_s))
+        set_interval(eng, fluid)
     return eng
 
 

@@ -82,6 +82,18 @@ def test_plain_hold_would_be_first_order():
     assert 3.0 < e16 / e8 < 5.5, (e8, e16)
 
 
+def restored(snap: bytes, k: int, steps: int):
+    """An engine restored from `snap`, its centerline, flow and fluid (interval k) set again as
+    the DEM node does at every window (the snapshot carries none of them), run `steps` steps."""
+    e = bobbing(1)
+    e.restore(snap)
+    e.set_centerline(np.array([[-fe.HALF_LENGTH_M, 0.0], [fe.HALF_LENGTH_M, 0.0]]))
+    fe.set_uniform_flow(e, 0.0, fe.STEADY_T1_S, 0.0, 0.0, 0.3, 0.3)
+    e.set_fluid(update_interval=k)
+    e.run(steps)
+    return e
+
+
 def test_resume_from_snapshot_repeats_the_uninterrupted_run():
     """As the DEM node does at every window: the fluid set again (which the snapshot does not
     carry), then a run; the restored engine continues bitwise as the uninterrupted one."""
@@ -90,22 +102,12 @@ def test_resume_from_snapshot_repeats_the_uninterrupted_run():
     snap = a.snapshot()
     a.set_fluid(update_interval=9)
     a.run(500)
-    b = bobbing(1)
-    b.restore(snap)
-    b.set_centerline(np.array([[-fe.HALF_LENGTH_M, 0.0], [fe.HALF_LENGTH_M, 0.0]]))
-    fe.set_uniform_flow(b, 0.0, fe.STEADY_T1_S, 0.0, 0.0, 0.3, 0.3)
-    b.set_fluid(update_interval=9)
-    b.run(500)
+    b = restored(snap, 9, 500)
     for f in FIELDS:
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
     assert a.fluid_interval_used == b.fluid_interval_used == 9
     # and the run did hold the loads: the exact computation ends elsewhere
-    c = bobbing(1)
-    c.restore(snap)
-    c.set_centerline(np.array([[-fe.HALF_LENGTH_M, 0.0], [fe.HALF_LENGTH_M, 0.0]]))
-    fe.set_uniform_flow(c, 0.0, fe.STEADY_T1_S, 0.0, 0.0, 0.3, 0.3)
-    c.set_fluid(update_interval=1)
-    c.run(500)
+    c = restored(snap, 1, 500)
     assert not np.array_equal(a.positions, c.positions)
 
 
