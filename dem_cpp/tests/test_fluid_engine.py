@@ -149,6 +149,42 @@ def test_shielded_fraction_is_the_plan_overlap_with_the_floe_beneath():
     np.testing.assert_allclose(e.fluid_drag_forces[1], lower["drag_force"][0], rtol=1e-13)
 
 
+def stacked_in_a_current(threads: int):
+    """80 pairs of 3 m floes under the seed's law, the upper one resting on the lower 0.8 m
+    beside it, drifting in a 0.3 m/s current: each upper floe is shielded by the floe beneath,
+    whose position another thread may be moving in the same body pass."""
+    n = 80
+    z0 = fe.equilibrium_height(R1, R2)
+    pos = np.r_[np.c_[np.arange(n) * 4.0, np.zeros(n), np.full(n, z0)],
+                np.c_[np.arange(n) * 4.0 + 0.8, np.zeros(n), np.full(n, z0 + 2 * R2)]]
+    e = _core.Engine(dt_s=1e-4, contact_law="seed/hopkins_daly", law_params={"mu": 0.5, "fast_path": 1.0},
+                     gravity=(0.0, 0.0, -9.81), threads=threads)
+    e.add_floes(np.arange(2 * n), pos, R1, R2, 917.0)
+    e.set_centerline(np.array([[-100.0, 0.0], [500.0, 0.0]]))
+    e.set_flow_window(0.0, 1e12, np.array([0.0, 600.0]), 0.0, 0.0, 0.3, 0.3)
+    e.set_fluid()
+    e.set_time_step(e.stable_time_step()["dt_max_s"])
+    return e
+
+
+def test_shielding_reads_the_floes_beneath_at_the_force_level():
+    """The shielded fractions come from the positions at the force evaluation, before the pass
+    moves any floe: the same state at 1 and 2 threads, and from run to run."""
+    runs = []
+    for threads in (1, 2, 2):
+        e = stacked_in_a_current(threads)
+        shielded = 0
+        for _ in range(4):
+            e.run(250)
+            c = e.contacts()
+            shielded = max(shielded, len(c["id_a"]))
+        runs.append((np.array(e.positions), np.array(e.velocities), shielded))
+    assert runs[0][2] >= 40  # pairs do touch (and so shield) during the run
+    for pos, vel, _ in runs[1:]:
+        np.testing.assert_array_equal(pos, runs[0][0])
+        np.testing.assert_array_equal(vel, runs[0][1])
+
+
 # ----------------------------------------------------------------------------- switches and errors
 def test_settings_round_trip_and_errors():
     e = engine()

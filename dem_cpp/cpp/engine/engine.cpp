@@ -505,6 +505,7 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
   const double t_eval = kick_end ? time_s_ + dt_ : time_s_;  // the time level of the forces gathered
   const bool fluid_refresh = fluid_refresh_;  // false: the fluid loads of the last evaluation held
   const double fluid_tau = fluid_tau_;
+  if (gather && fluid_on && fluid_refresh) fluid_.prepare_shielding(bodies_, pair_view);
   double* acc = timing_active_ && !thread_acc_.empty() ? thread_acc_.data() : nullptr;  // phase timers
   // Under the splitting integrator a step's contacts, walls, structures and fluid loads read the
   // evaluation velocities (vel_eval_, omega_eval_), never the half-step omega; within a run a
@@ -567,11 +568,9 @@ void Engine::body_pass(bool gather, bool update_history, bool kick_end, bool kic
       }
       if (fluid_on) {
         const double tf = acc ? phase_clock_s() : 0.0;
-        if (fluid_refresh && fluid_tau != 0.0)
-          fluid_.add_floe_load(i, bodies_, vel_e, om_e, t_eval, pair_view, &F, &T, fluid_tau, load3(frc + 3 * i),
+        if (fluid_refresh)  // the last level's stored load gives the rates of the prediction (tau > 0)
+          fluid_.add_floe_load(i, bodies_, vel_e, om_e, t_eval, &F, &T, fluid_tau, load3(frc + 3 * i),
                                load3(trq + 3 * i));
-        else if (fluid_refresh)
-          fluid_.add_floe_load(i, bodies_, vel_e, om_e, t_eval, pair_view, &F, &T);
         else
           fluid_.add_held_load(i, &F, &T);
         if (acc) acc[kPhaseLine * thread_index()] += phase_clock_s() - tf;

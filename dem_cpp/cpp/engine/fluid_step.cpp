@@ -95,8 +95,21 @@ double FluidStep::shielded_fraction(std::int64_t i, const BodyStore& b, const Pa
   return std::min(1.0, covered / (kPi * ai * ai));
 }
 
+bool FluidStep::shielding_on() const {
+  const fluid::FluidConfig& kc = settings_.kernel;
+  return settings_.shielding && (kc.drag || kc.rotational_drag);
+}
+
+void FluidStep::prepare_shielding(const BodyStore& b, const PairView& pairs) {
+  const std::int64_t n = b.size();
+  shield.assign(n, 0.0);
+  if (!shielding_on()) return;
+#pragma omp parallel for schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) shield[i] = shielded_fraction(i, b, pairs);
+}
+
 void FluidStep::add_floe_load(std::int64_t i, const BodyStore& b, const double* vel, const double* omega, double t,
-                              const PairView& pairs, V3* F, V3* T, double tau, V3 prev_force, V3 prev_torque) {
+                              V3* F, V3* T, double tau, V3 prev_force, V3 prev_torque) {
   double* kf = kick_factor.data() + 6 * i;
   if (b.fixed[i]) {
     store3(force.row(i), V3{});
@@ -133,7 +146,7 @@ void FluidStep::add_floe_load(std::int64_t i, const BodyStore& b, const double* 
   if (settings_.vertical_water_velocity) flow.water_velocity.z = fs.stage_rate_m_s;
   flow.water_acceleration = fs.velocity_rate_m_s2 * tangent;
   const fluid::FluidConfig& kc = settings_.kernel;
-  flow.shielded_fraction = (settings_.shielding && (kc.drag || kc.rotational_drag)) ? shielded_fraction(i, b, pairs) : 0.0;
+  flow.shielded_fraction = shield[i];  // prepare_shielding, before the pass
   fluid::FluidConfig cfg = kc;
   cfg.ice_density_kg_m3 = b.density[i];
   const FloeShape shape{b.core_radius[i], b.dilation[i]};
@@ -173,15 +186,6 @@ void scale_on_body_axes(const double* kf, const double* quat, V3* F, V3* T) {
 }  // namespace
 
 void FluidStep::kick_scaled(std::int64_t i, const double* quat, V3* F, V3* T) const {
-  if (settings_.enabled && settings_.kernel.added_mass) scale_on_body_axes(kick_factor.data() + 6 * i, quat, F, T);
-  if (hold_) {
-    F->x = F->y = 0.0;
-    const V3 ez = fluid::body_axes(quat).ez;
-    *T = *T - dot(*T, ez) * ez;
-  }
-}
-
-void FluidStep::kick_load(std::int64_t i, const double* quat, V3* F, V3* T, double* v, double* L) const {
   if (settings_.enabled && settings_.kernel.added_mass) {
     const double* kf = kick_factor.data() + 6 * i;
     bool unit = true;
@@ -192,9 +196,16 @@ void FluidStep::kick_load(std::int64_t i, const double* quat, V3* F, V3* T, doub
   if (hold_) {
     // vertical motion only, and no turning about the floe's own axis
     F->x = F->y = 0.0;
-    v[0] = v[1] = 0.0;
     const V3 ez = fluid::body_axes(quat).ez;
     *T = *T - dot(*T, ez) * ez;
+  }
+}
+
+void FluidStep::kick_load(std::int64_t i, const double* quat, V3* F, V3* T, double* v, double* L) const {
+  kick_scaled(i, quat, F, T);
+  if (hold_) {
+    v[0] = v[1] = 0.0;
+    const V3 ez = fluid::body_axes(quat).ez;
     const V3 l = load3(L) - dot(load3(L), ez) * ez;
     store3(L, l);
   }

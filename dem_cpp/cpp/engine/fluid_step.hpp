@@ -68,9 +68,9 @@ class FluidStep {
   // tau > 0 the state is first predicted tau seconds ahead from the rates of the last force
   // level, `prev_force` and `prev_torque` (the total load before the kick's scaling, which this
   // applies): v + a tau, omega + alpha tau, the position and orientation moved by the mean rates.
+  // The shielded fraction is the one prepare_shielding computed before the pass.
   void add_floe_load(std::int64_t i, const BodyStore& b, const double* vel, const double* omega, double t,
-                     const PairView& pairs, V3* force, V3* torque, double tau = 0.0, V3 prev_force = {},
-                     V3 prev_torque = {});
+                     V3* force, V3* torque, double tau = 0.0, V3 prev_force = {}, V3 prev_torque = {});
   // Adds the fluid load stored by the last evaluation (the held load between evaluations).
   void add_held_load(std::int64_t i, V3* force, V3* torque) const {
     *force = *force + load3(this->force.row(i));
@@ -84,6 +84,10 @@ class FluidStep {
   // Shielded share of floe i's plan area: the plan overlap with the touching floes beneath it
   // (centre lower by more than the thinner floe's half thickness), summed and capped at 1.
   double shielded_fraction(std::int64_t i, const BodyStore& b, const PairView& pairs) const;
+  // The shielded fractions of every floe at the current positions, for the evaluations of the
+  // body pass that follows (which moves floes while others read their neighbours; parallel).
+  void prepare_shielding(const BodyStore& b, const PairView& pairs);
+  bool shielding_on() const;
 
   // Bounds the step by the waterplane (heave, tilt) modes with their radiation damping, on the
   // structural mass, for every distinct floe shape; lowers best->dt_critical_s if needed.
@@ -96,6 +100,7 @@ class FluidStep {
   Column<double> station{1}, offset{1};
   std::vector<double> kick_factor;  // N x 6: m / (m + m_a) per body axis, then I / (I + I_a)
   std::vector<std::int32_t> segment_hint;
+  std::vector<double> shield;  // per floe, from prepare_shielding
 
  private:
   FluidSettings settings_;
