@@ -115,6 +115,44 @@ void bind_structures(py::module_& m) {
           py::arg("reset") = true,
           "Pier loads accumulated since the last reset: mean force, largest |force|, impulse, largest "
           "overturning moment, duration.");
+  cls.def(
+      "structure_contacts",
+      [](const fd::Engine& e) {
+        const auto& per_body = e.structures().per_body;
+        const auto& ids = e.bodies().id;
+        py::ssize_t n = 0;
+        for (const auto& hist : per_body) n += static_cast<py::ssize_t>(hist.size());
+        py::array_t<std::int64_t> id(n);
+        py::array_t<std::int32_t> kind(n), index(n);
+        py::array_t<double> force({n, py::ssize_t(3)}), at({n, py::ssize_t(3)});
+        auto pi = id.mutable_unchecked<1>();
+        auto pk = kind.mutable_unchecked<1>();
+        auto px = index.mutable_unchecked<1>();
+        auto pf = force.mutable_unchecked<2>();
+        auto pa = at.mutable_unchecked<2>();
+        py::ssize_t r = 0;
+        for (std::size_t i = 0; i < per_body.size(); ++i)
+          for (const auto& c : per_body[i]) {
+            pi(r) = ids[i];
+            pk(r) = c.kind;
+            px(r) = c.index;
+            for (int d = 0; d < 3; ++d) {
+              pf(r, d) = c.force[d];
+              pa(r, d) = c.at[d];
+            }
+            ++r;
+          }
+        py::dict d;
+        d["id"] = id;
+        d["kind"] = kind;
+        d["index"] = index;
+        d["force_on_floe_N"] = force;
+        d["point_m"] = at;
+        return d;
+      },
+      "Floe-structure contacts of the seed law at the last force evaluation: the floe's id, the "
+      "structure's kind (0 plane wall, 1 pier, 2 triangle of the bed, the banks or a plate) and index, "
+      "the force on the floe (n, 3) and the contact point (n, 3).");
   cls.def("set_pier_series_interval", &fd::Engine::set_pier_series_interval, py::arg("steps"),
           "Record the pier loads every `steps` steps (0: off).");
   cls.def("take_pier_series",

@@ -95,6 +95,7 @@ std::unique_ptr<ContactLaw> make_seed_law(const std::map<std::string, double>& p
   sp.face_manifold = p.at("face_manifold") != 0.0;
   sp.slab_test = p.at("slab_test") != 0.0;
   sp.warm_rims = p.at("warm_rims") != 0.0;
+  sp.plane_cull = p.at("plane_cull") != 0.0;
   return std::make_unique<SeedLaw>(sp);
 }
 
@@ -135,6 +136,7 @@ const std::vector<LawEntry>& contact_law_registry() {
            {"face_manifold", "0|1", "0 makes every contact a single point (no face manifold), for comparison", false, 1.0},
            {"slab_test", "0|1", "1 skips the geometry of untouching pairs whose floes lie in separate horizontal slabs (the same results; 0 for comparison)", false, 1.0},
            {"warm_rims", "0|1", "1 starts a touching pair's rim-to-rim closest-point search from the last step's pair (results the same to rounding; 0 for comparison)", false, 1.0},
+           {"plane_cull", "0|1", "1 skips the contact geometry of a bed, bank or plate triangle whose plane lies beyond the floe's reach along its normal (the same results; 0 for comparison)", false, 1.0},
        },
        make_seed_law},
   };

@@ -29,7 +29,8 @@ std::map<std::string, double> SeedLaw::parameters() const {
           {"fast_path", p_.fast_path ? 1.0 : 0.0},
           {"face_manifold", p_.face_manifold ? 1.0 : 0.0},
           {"slab_test", p_.slab_test ? 1.0 : 0.0},
-          {"warm_rims", p_.warm_rims ? 1.0 : 0.0}};
+          {"warm_rims", p_.warm_rims ? 1.0 : 0.0},
+          {"plane_cull", p_.plane_cull ? 1.0 : 0.0}};
 }
 
 ContactEnergy SeedLaw::stored_energy(double, const double*) const { return {}; }

@@ -303,6 +303,16 @@ void Engine::compute_structure_forces(bool update_history) {
         tt.clear();
         for (std::int32_t k : tri_hits) {
           const geometry::Triangle& T = S.triangles[k];
+          if (p.plane_cull) {
+            // Every point of the core disk lies within R1 sin(angle between its axis and the
+            // plane's normal) of the centre along that normal, so a centre farther than that
+            // plus the rim radius from the triangle's plane cannot touch the triangle. The
+            // margin (1e-5 m, as the slab test's) stays clear of the geometry's rounding.
+            const V3 nt = T.unit_normal();
+            const double an = dot(A.a, nt);
+            const double reach = R1 * std::sqrt(std::max(0.0, 1.0 - an * an)) + R2 + 1e-5;
+            if (std::fabs(dot(x - T.v[0], nt)) > reach) continue;
+          }
           geometry::ContactGeometry g;
           if (R1 == 0.0) {
             int f = geometry::kFace, fi = 0;
