@@ -17,11 +17,13 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.slow
 
 RUN_TIMEOUT_S = 600.0
+PARTICLES_S = 5.0
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -32,7 +34,8 @@ def _rows(path: Path) -> list[dict[str, str]]:
 @pytest.fixture(scope="module")
 def full_run(dem_node, run_support, tmp_path_factory):
     work = tmp_path_factory.mktemp(f"run-{dem_node}")
-    (work / "scenario.toml").write_text(run_support.scenario_text())
+    (work / "scenario.toml").write_text(
+        run_support.scenario_text(**{"outputs.particles_interval_s": PARTICLES_S}))
     p = run_support.Process(["run", "scenario.toml", "--out", "full"], work, dem_node)
     try:
         rc = p.wait(RUN_TIMEOUT_S)
@@ -136,6 +139,37 @@ def test_the_full_rate_pier_series_is_in_each_design_folder(full_run, dem_node):
         assert times == sorted(window_end.values())
 
 
+def test_particle_frames_hold_every_floe_in_the_reach_and_agree_with_the_pier_loads(
+        full_run, dem_node):
+    """PART/particles.pvd and its frames at every outputs.particles_interval_s of the spin-up
+    (once the floes are placed) and of each design: as many floes as the DEM's metrics count in
+    the reach at that window; a floe marked on a pier only in a window whose pier loads are not
+    zero; the report's ice-at-the-piers figures computed from them."""
+    from floejam.orchestrator import ice_at_piers, particles
+
+    if dem_node == "fake":
+        pytest.skip("the test DEM has no floes: its frames are empty and none is written")
+    work, folder, *_ = full_run
+    piers = tomllib.loads((folder / "scenario.toml").read_text())["designs"]["two_piers"]["piers"]
+    for part in ("spinup", "baseline", "two_piers"):
+        frames = particles.read_pvd(folder / part / "particles.pvd")
+        metrics = {float(r["t_s"]): r for r in _rows(folder / part / "dem_metrics.csv")}
+        placed = [t for t, r in metrics.items() if float(r["floes_placed"]) > 0]
+        due = [t for t in placed if abs(t / PARTICLES_S - round(t / PARTICLES_S)) < 1e-9]
+        assert [t for t, _ in frames] == sorted(due) and frames, part
+        loads = {(float(r["t_s"]), int(r["pier"])): float(r["max_force_N"])
+                 for r in _rows(folder / part / "pier_loads.csv")} if part == "two_piers" else {}
+        for t_s, path in frames:
+            f = particles.read_vtp(path)
+            assert len(f["floe_id"]) == int(float(metrics[t_s]["floes_in_reach"])), (part, t_s)
+            assert np.all(np.diff(f["floe_id"]) > 0)
+            for k in f["pier_contact"][f["pier_contact"] > 0]:
+                assert part == "two_piers" and loads[(t_s, int(k) - 1)] > 0
+    at = ice_at_piers.design_at_piers(folder / "two_piers", piers)
+    assert at["frames"] == len(particles.read_pvd(folder / "two_piers" / "particles.pvd"))
+    assert at["near_solid_m"] >= 0.0 and at["near_solid_max_m"] >= at["near_solid_m"]
+
+
 def test_lockstep_no_window_skipped_or_repeated_and_both_acks_at_the_same_tag(full_run):
     work, folder, out, err = full_run
     rows = _rows(folder / "coupling.csv")
@@ -228,6 +262,12 @@ def test_restart_from_the_spinup_checkpoint_is_bitwise_identical(full_run, dem_n
         for name in ("sections.csv", "pier_loads.csv", "pier_series.csv", "dem_metrics.csv"):
             assert (restarted / part / name).read_bytes() == (full / part / name).read_bytes(), \
                 f"{part}/{name} differs"
+        frames = sorted(p.name for p in (full / part).glob("particles/*.vtp"))
+        assert frames == sorted(p.name for p in (restarted / part).glob("particles/*.vtp"))
+        assert (dem_node == "real") == bool(frames)      # the test DEM has no floes to show
+        for name in frames:
+            assert (restarted / part / "particles" / name).read_bytes() == \
+                (full / part / "particles" / name).read_bytes(), f"{part}/{name} differs"
     a = json.loads((full / "summary.json").read_text())["designs"]
     b = json.loads((restarted / "summary.json").read_text())["designs"]
     for d in (a, b):

@@ -98,7 +98,7 @@ def test_ten_thousand_messages_of_each_kind_between_two_processes():
     assert report["errors"] == [] and report["extra"] == {}
     assert report["received"] == {kind: COUNT for kind, _ in traffic.PUBLISHED}
     assert report["answered"] == {kind: COUNT for kind in traffic.QUERIES}
-    assert len(report["received"]) == 10 and len(report["answered"]) == 4
+    assert len(report["received"]) == 11 and len(report["answered"]) == 4
 
 
 @pytest.mark.parametrize("how", ["killed", "closed"])

@@ -13,13 +13,17 @@ resumes: finished parts are skipped and an unfinished one is run again, to the s
 """
 from __future__ import annotations
 
+import csv
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from floejam.orchestrator import particles
 
 pytest.importorskip("floejam.dem._core")
 pytestmark = pytest.mark.slow
@@ -30,6 +34,7 @@ DESIGNS = {"baseline": 0, "bridge_1": 12, "bridge_2": 1, "bridge_3": 2, "bridge_
 OVERRIDES = {"run.duration_s": 3.0, "spinup.procedure": "abrupt",
              "spinup.ice_placed_max_vertical_speed_m_s": 10.0,
              "spinup.release_distance_m": 1000.0, "outputs.section_interval_s": 1.0,
+             "outputs.particles_interval_s": 1.0,
              "ice.rectangle.length_m": 30.0, "ice.rectangle.center_station_m": 1185.0,
              "mixture": {"ice.rectangle.length_m": 60.0, "ice.rectangle.center_station_m": 1170.0,
                          "ice.fill_layers": 1}}
@@ -71,6 +76,19 @@ def test_every_part_finished_and_is_recorded(smoke):
             assert s["floes_unaccounted_worst"] == 0
             assert len(s["piers"]) == DESIGNS[design]
     assert "changes every scenario" in done.stderr
+    # a particle frame per window of each design, every floe in the reach at that window
+    for cond in CONDITIONS:
+        for design in DESIGNS:
+            where = out / "seed_1" / cond / design / design      # the run folder's part
+            frames = particles.read_pvd(where / "particles.pvd")
+            in_reach = {float(r["t_s"]): int(float(r["floes_in_reach"]))
+                        for r in csv.DictReader(
+                            (where / "dem_metrics.csv").read_text().splitlines())}
+            assert [t for t, _ in frames] == sorted(in_reach)[-3:], (cond, design)
+            for t_s, path in frames:
+                f = particles.read_vtp(path)
+                assert len(f["floe_id"]) == in_reach[t_s] > 0
+                assert np.all(f["volume_m3"] > 0) and np.all(f["pier_contact"] == 0)
     # the floes of each checkpoint as ParaView points, as many as the spin-up left in the reach
     for cond in CONDITIONS:
         spun = json.loads((out / "seed_1" / cond / "spinup" / "summary.json").read_text())
@@ -111,6 +129,16 @@ def test_the_report_is_complete_and_sane(smoke):
         assert (out / f).stat().st_size > 1000
     assert html.count("data:image/png;base64,") == len(figures)
     assert "AASHTO LRFD 3.9.2.2" in md and "never crush" in md
+    # the ice at the piers from the frames: the ice is 220 m above the bridge, so nothing is
+    # before the piers, nothing lodged, and no floe in the far-field band either
+    assert "Ice at the piers: thickening and the load sources of lodged floes" in md
+    for r in rows:
+        at = r["at_piers"]
+        if r["piers"] == 0:
+            assert at is None
+            continue
+        assert at["frames"] == 3 and at["near_solid_m"] == 0.0 and at["lodged_floes"] == 0
+        assert f"| 1 | {r['condition']} | {r['design']} | 3 | 0 |" in md
 
 
 def test_a_second_run_skips_finished_parts_and_reruns_an_unfinished_one(smoke):

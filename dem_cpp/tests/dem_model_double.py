@@ -13,6 +13,8 @@ import struct
 
 import numpy as np
 
+from floejam.dem import scenario_model as sm
+
 ICE = slice(2, 6)      # the bins the floes of the double cover
 
 
@@ -98,6 +100,10 @@ class ModelDouble:
         return {"t_s": np.full(P, 0.01 * self.steps), "pier": np.arange(P, dtype=float),
                 "force_x_N": v, "force_y_N": 0 * v, "force_z_N": 0 * v, "moment_x_Nm": 0 * v,
                 "moment_y_Nm": 2 * v, "moment_z_Nm": 0 * v}
+
+    def floe_states(self, t_end_s, window_s):
+        # no particle frames: the double has no floe state to show
+        return {k: np.zeros(0) for k in sm.FLOE_STATE_FIELDS}
 
     def metrics(self):
         return {"floes_in_reach": float(self.floes), "floes_placed": float(self.floes),

@@ -139,20 +139,22 @@ def linear(a, b, w):
 
 
 # ---------------------------------------------------------------------------- windows
-def test_every_window_publishes_the_four_kinds_then_the_ack_tagged_like_the_step():
+def test_every_window_publishes_the_five_kinds_then_the_ack_tagged_like_the_step():
     h = Harness()
     h.configure(design="two_piers")
     h.run(4)
     assert h.errors() == []
-    assert h.kinds() == ["ice_statistics", "pier_loads", "pier_series", "dem_metrics", "ack"] * 4
+    assert h.kinds() == ["ice_statistics", "pier_loads", "pier_series", "floe_states",
+                         "dem_metrics", "ack"] * 4
     for k in range(4):
-        group = [m for _, m in h.published[5 * k:5 * k + 5]]
+        group = [m for _, m in h.published[6 * k:6 * k + 6]]
         assert {m.tag for m in group} == {(0, k, 0)}
         assert {m.model_time_s for m in group} == {(k + 1) * DT}
         assert group[0].rows("section") == SECTIONS
         assert group[1].rows("pier") == 2
         # the double's series: one sample per pier
         assert group[2].rows("sample") == 2 and list(group[2]["pier"]) == [0.0, 1.0]
+        assert group[3].rows("floe") == 0            # the double has no particle frames
     ack = h.of("ack")[-1]
     assert ack.enum_member("node") == "dem" and ack["compute_wall_s"] >= 0.0
     assert ack["substeps"] == 100
@@ -171,7 +173,8 @@ def test_window_zero_waits_for_the_hydraulics_token():
     h.step(0)
     assert h.published == []
     h.node.partner_token_seen()
-    assert h.kinds() == ["ice_statistics", "pier_loads", "pier_series", "dem_metrics", "ack"]
+    assert h.kinds() == ["ice_statistics", "pier_loads", "pier_series", "floe_states",
+                         "dem_metrics", "ack"]
 
 
 @pytest.mark.parametrize("scheme", ["JACOBI", "GAUSS_SEIDEL"])
@@ -713,3 +716,53 @@ def test_a_design_restored_from_the_spin_up_state_gets_its_piers():
     other = sm.model_from_scenario(sm.parse_scenario(one_pier), "two_piers")
     with pytest.raises(ValueError, match="restores only into its own design"):
         other.restore(design.snapshot())
+
+
+def test_schema_and_model_agree_on_the_floe_state_fields():
+    assert sm.FLOE_STATE_FIELDS == N.FLOE_FIELDS
+
+
+@needs_fluid
+def test_floe_states_at_the_particle_interval_and_the_loads_they_carry():
+    """Frames only at the windows ending on a multiple of outputs.particles_interval_s; every
+    floe of the engine in id order; the loads against what the engine says otherwise: the pier
+    contacts' forces on the floes are the piers' loads reversed, contact forces between floes
+    cancel in sum (Newton's third law), the drag is the engine's fluid drag."""
+    data = sm.parse_scenario(PIER_SCENARIO)
+    data.setdefault("outputs", {})["particles_interval_s"] = 3 * DT   # a floe is on a pier at 3 s
+    m = scene.driven_model(data, "two_piers", flow_fields(0)["stage_m"], speed_ms=1.5)
+    flow = {**flow_fields(0), "under_ice_velocity_ms": np.full(SECTIONS, 1.5)}
+    rows, pier_touches, pressed = [], 0, 0
+    for _ in range(4):
+        m.advance(flow, flow, DT, hold_horizontal=False)
+        t = float(m.engine.time_s)
+        s = m.floe_states(t, DT)
+        assert set(s) == set(sm.FLOE_STATE_FIELDS)
+        rows.append(s["floe_id"].size)
+        if s["floe_id"].size == 0:
+            continue
+        eng = m.engine
+        assert np.array_equal(s["floe_id"], np.asarray(eng.ids, dtype=float))
+        assert np.array_equal(np.c_[s["x_m"], s["y_m"], s["z_m"]], np.asarray(eng.positions))
+        assert np.all(s["volume_m3"] > 0) and np.all(s["radius_m"] > s["thickness_m"] / 2)
+        assert np.allclose(np.hypot(s["flow_direction_x"], s["flow_direction_y"]), 1.0,
+                           rtol=0, atol=1e-12)
+        f = {k: np.c_[[s[f"{k}_force_{c}_N"] for c in "xyz"]].T
+             for k in ("floe_contact", "upstream_contact", "structure_contact", "drag")}
+        scale = np.abs(f["floe_contact"]).max() + 1.0
+        assert np.all(np.abs(f["floe_contact"].sum(axis=0)) <= 1e-9 * scale * len(f["drag"]))
+        assert np.array_equal(f["drag"], np.asarray(eng.fluid_drag_forces))
+        sc = eng.structure_contacts()
+        on_pier = sc["kind"] == 1
+        by_pier = np.zeros((2, 3))
+        np.add.at(by_pier, sc["index"][on_pier], -sc["force_on_floe_N"][on_pier])
+        pl = np.asarray(eng.pier_loads()["force_N"])
+        assert np.allclose(by_pier, pl, rtol=1e-12, atol=1e-9 * (np.abs(pl).max() + 1.0))
+        touching = set(sc["id"][on_pier].tolist())
+        marked = set(s["floe_id"][s["pier_contact"] > 0].astype(int).tolist())
+        assert marked == touching
+        pier_touches += len(touching)
+        pressed += int(np.sum(np.any(f["upstream_contact"] != 0, axis=1)))
+    assert rows[0] == rows[1] == rows[3] == 0 and rows[2] == m.engine.n_bodies > 0
+    assert pier_touches > 0 and pressed > 0, "no floe on a pier, or none pressed from upstream"
+    assert m.floe_states(float(m.engine.time_s) + 0.5, DT)["floe_id"].size == 0

@@ -32,7 +32,7 @@ def _setup(scheme="jacobi", dem_s=2.0, hyd_s=1.0, ack_timeout_s=10.0, dem_faults
 
 def test_window_outputs_come_from_the_schema():
     assert L.window_outputs("dem") == ("ice_statistics", "pier_loads", "dem_metrics",
-                                       "pier_series")
+                                       "pier_series", "floe_states")
     assert L.window_outputs("hydraulics") == ("flow_state",)
 
 
@@ -78,7 +78,7 @@ def test_jacobi_windows_run_both_nodes_at_once_and_in_order():
     assert r.compute_wall_s == {"dem": 2.0, "hydraulics": 1.0}
     assert r.overhead() == pytest.approx(0.0)
     assert set(r.outputs) == {"ice_statistics", "pier_loads", "dem_metrics", "pier_series",
-                              "flow_state"}
+                              "floe_states", "flow_state"}
     assert r.outputs["flow_state"].tag == (0, 3, 0)
     assert r.max_abs_stage_rate_m_s() == pytest.approx(2e-3)
     # a window is released only after both acks of the previous one are in
@@ -98,7 +98,8 @@ def test_gauss_seidel_runs_the_dem_first_and_times_the_flow_model_from_then():
     assert {s[3] for s in dem.steps} == {"GAUSS_SEIDEL"}
     # the same ack timeout under Jacobi counts from the release, so 2 s of DEM work is too long
     bus, dem, hydro, driver = _setup("jacobi", dem_s=3.0, hyd_s=1.0, ack_timeout_s=2.5)
-    with pytest.raises(L.LockstepError, match="no ack, dem_metrics, ice_statistics, pier_loads, pier_series from dem for "
+    with pytest.raises(L.LockstepError, match="no ack, dem_metrics, floe_states, ice_statistics, pier_loads, pier_series "
+                                              "from dem for "
                                               "window 0 .epoch 0, iteration 0. within 2.5 s"):
         driver.run_window(0, 0.0, FIELDS)
 

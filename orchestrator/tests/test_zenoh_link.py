@@ -43,6 +43,7 @@ class ThreadNode:
                                        for f in SCHEMA.kind("ice_statistics").fields},
                     "pier_loads": {f.name: np.zeros(0) for f in SCHEMA.kind("pier_loads").fields},
                     "pier_series": {f.name: np.zeros(0) for f in SCHEMA.kind("pier_series").fields},
+                    "floe_states": {f.name: np.zeros(0) for f in SCHEMA.kind("floe_states").fields},
                     "dem_metrics": {f.name: 1.0 for f in SCHEMA.kind("dem_metrics").fields}}
         return {"flow_state": {f.name: np.full(SECTIONS, 1e-4 * (step.window + 1))
                                for f in SCHEMA.kind("flow_state").fields}}

@@ -81,5 +81,6 @@ def test_every_published_kind_has_a_key_per_sender():
                 seen.add(keys.query(kind.name, node))
     assert all(k.startswith("floejam/r/") for k in seen)
     # step 1, ack 2, ice_statistics 1, flow_state 1, pier_loads 1, status 2, dem_metrics 1,
-    # relaxed_flow_state 1, relaxed_ice_statistics 1; 4 queries x 2 nodes
-    assert len(seen) == 12 + 8
+    # pier_series 1, floe_states 1, relaxed_flow_state 1, relaxed_ice_statistics 1; 4 queries x
+    # 2 nodes
+    assert len(seen) == 13 + 8

@@ -36,7 +36,8 @@ def _value(f, i: int, rows: int):
 
 def make(kind: str, i: int, epoch: int = 0) -> Message:
     spec = SCHEMA.kind(kind)
-    rows = {"section": 5 + i % 7, "pier": i % 4, "sample": 3 * (i % 5), "scalar": 1, "bytes": 0}
+    rows = {"section": 5 + i % 7, "pier": i % 4, "sample": 3 * (i % 5), "floe": 2 * (i % 6),
+            "scalar": 1, "bytes": 0}
     values = {f.name: _value(f, i, rows[f.location]) for f in spec.fields}
     return Message(kind, RUN, epoch=epoch, window=i, iteration=i % 3, model_time_s=0.25 * i, values=values)
 

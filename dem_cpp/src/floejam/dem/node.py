@@ -12,7 +12,8 @@ runs :func:`serve`. The node
   window (DESIGN section 5): from the flow used at the end of the previous window towards the
   hydraulics' newest, extrapolated to t_k + dt (the DEM advances the window before or while the
   flow model does, under both schemes), or towards the relaxed flow state when the step says so;
-- publishes its ice statistics, pier loads, full-rate pier series and metrics and then its ack,
+- publishes its ice statistics, pier loads, full-rate pier series, floe states (at the particle
+  frames; empty between them) and metrics and then its ack,
   all tagged with the step's (epoch, window, iteration);
 - reports what goes wrong as an ERROR status naming the reason;
 - holds a liveliness token, declared after its subscribers and queryable; window 0 waits until
@@ -49,10 +50,11 @@ NODE = "dem"
 PARTNER = "hydraulics"
 STATE_FORMAT = "floejam-dem-node 1"
 FLOW_FIELDS = tuple(f.name for f in SCHEMA.kind("flow_state").fields)
-OUTPUT_KINDS = ("ice_statistics", "pier_loads", "pier_series", "dem_metrics")
+OUTPUT_KINDS = ("ice_statistics", "pier_loads", "pier_series", "floe_states", "dem_metrics")
 ICE_FIELDS = tuple(f.name for f in SCHEMA.kind("ice_statistics").fields)
 PIER_FIELDS = tuple(f.name for f in SCHEMA.kind("pier_loads").fields)
 SERIES_FIELDS = tuple(f.name for f in SCHEMA.kind("pier_series").fields)
+FLOE_FIELDS = tuple(f.name for f in SCHEMA.kind("floe_states").fields)
 METRIC_FIELDS = tuple(f.name for f in SCHEMA.kind("dem_metrics").fields)
 DEFAULT_INPUT_TIMEOUT_S = 60.0
 TIME_TOL_S = 1e-6
@@ -470,6 +472,7 @@ class DemNode:
                                          bool(step["ice_velocity_is_water_velocity"]))
             loads = model.pier_loads()
             series = model.pier_series()
+            floes = model.floe_states(t_end, dt)
             metrics = model.metrics()
             compute = time.perf_counter() - t0
             msgs = [Message.tagged(step, "ice_statistics", model_time_s=t_end,
@@ -478,6 +481,8 @@ class DemNode:
                                    values={k: loads[k] for k in PIER_FIELDS}),
                     Message.tagged(step, "pier_series", model_time_s=t_end,
                                    values={k: series[k] for k in SERIES_FIELDS}),
+                    Message.tagged(step, "floe_states", model_time_s=t_end,
+                                   values={k: floes[k] for k in FLOE_FIELDS}),
                     Message.tagged(step, "dem_metrics", model_time_s=t_end,
                                    values={k: metrics[k] for k in METRIC_FIELDS}),
                     Message.tagged(step, "ack", model_time_s=t_end, values={

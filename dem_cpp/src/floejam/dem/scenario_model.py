@@ -54,6 +54,15 @@ PIER_SERIES_FIELDS = ("t_s", "pier", "force_x_N", "force_y_N", "force_z_N", "mom
 # The interval of the full-rate pier series when the scenario gives none (the orchestrator's
 # default for outputs.pier_series_interval_s).
 DEFAULT_PIER_SERIES_INTERVAL_S = 0.01
+# The protocol's floe_states fields: every floe's state and the loads on it at a frame.
+FLOE_STATE_FIELDS = (
+    "floe_id", "x_m", "y_m", "z_m", "orientation_w", "orientation_x", "orientation_y",
+    "orientation_z", "radius_m", "thickness_m", "volume_m3", "velocity_x_ms", "velocity_y_ms",
+    "velocity_z_ms", "station_m", "offset_m", "flow_direction_x", "flow_direction_y",
+    *(f"{part}_force_{c}_N" for part in ("floe_contact", "upstream_contact", "structure_contact")
+      for c in "xyz"),
+    "pier_contact",
+    *(f"{part}_force_{c}_N" for part in ("drag", "fluid") for c in "xyz"))
 STATE_VERSION = 1
 
 
@@ -494,6 +503,11 @@ class DemModel:
             raise ScenarioInputError(f"outputs.pier_series_interval_s = "
                                      f"{self.pier_series_interval_s!r}: expected a number > 0 (s)")
         self._window_series: dict[str, np.ndarray] | None = None
+        self.particles_interval_s = _num(data, "outputs.particles_interval_s", 0.0)
+        if not self.particles_interval_s >= 0:
+            raise ScenarioInputError(f"outputs.particles_interval_s = "
+                                     f"{self.particles_interval_s!r}: expected a number >= 0 (s; "
+                                     "0 writes no particle frames)")
         # Build the layout now, so a bad [ice] table fails at configure, not in ICE_PLACED.
         try:
             self.layout = layout_mod.layout_from_scenario(_get(data, "ice"), self.seed)
@@ -738,6 +752,90 @@ class DemModel:
         if s is None:
             return {k: np.zeros(0) for k in PIER_SERIES_FIELDS}
         return {k: s[k] for k in PIER_SERIES_FIELDS}
+
+    # ------------------------------------------------------------ particle frames
+    def frame_due(self, t_end_s: float, window_s: float) -> bool:
+        """Whether the window ending at ``t_end_s`` ends on a multiple of
+        ``outputs.particles_interval_s`` (to half a window: the clock is a sum of steps)."""
+        iv = self.particles_interval_s
+        if not iv > 0 or not self.has_floes:
+            return False
+        k = round(t_end_s / iv)
+        return k >= 1 and abs(t_end_s - k * iv) <= 0.5 * window_s
+
+    def floe_states(self, t_end_s: float, window_s: float) -> dict[str, np.ndarray]:
+        """The protocol's floe_states at the end of a window: every floe in the engine (the
+        reach: floes taken out are removed) at a window that :meth:`frame_due`, else zero
+        rows. The loads are those of the last force evaluation; the fluid's of its last
+        evaluation, which the update interval makes the run's last step."""
+        if not self.frame_due(t_end_s, window_s):
+            return {k: np.zeros(0) for k in FLOE_STATE_FIELDS}
+        eng = self.engine
+        ids = np.asarray(eng.ids, dtype=np.int64)
+        n = ids.size
+        pos = np.asarray(eng.positions, dtype=float).reshape(n, 3)
+        q = np.asarray(eng.orientations, dtype=float).reshape(n, 4)
+        vel = np.asarray(eng.velocities, dtype=float).reshape(n, 3)
+        rim = np.asarray(eng.dilations, dtype=float)
+        s, off = self._channel_coordinates()
+        tangent = np.asarray(self.reach.centerline.tangent_at(s), dtype=float).reshape(n, 2)
+        out = {"floe_id": ids.astype(float), "x_m": pos[:, 0], "y_m": pos[:, 1],
+               "z_m": pos[:, 2], "radius_m": np.asarray(eng.core_radii, dtype=float) + rim,
+               "thickness_m": 2.0 * rim,
+               "volume_m3": np.array([self._volume.get(int(i), np.nan) for i in ids]),
+               "station_m": s, "offset_m": off,
+               "flow_direction_x": tangent[:, 0], "flow_direction_y": tangent[:, 1]}
+        for d, c in enumerate("wxyz"):
+            out[f"orientation_{c}"] = q[:, d]
+        for d, c in enumerate("xyz"):
+            out[f"velocity_{c}_ms"] = vel[:, d]
+        floe, upstream, structure, pier = self._contact_loads(ids, s)
+        drag = self._fluid_rows("fluid_drag_forces", n)
+        fluid = self._fluid_rows("fluid_forces", n)
+        for name, v in (("floe_contact", floe), ("upstream_contact", upstream),
+                        ("structure_contact", structure), ("drag", drag), ("fluid", fluid)):
+            for d, c in enumerate("xyz"):
+                out[f"{name}_force_{c}_N"] = v[:, d]
+        out["pier_contact"] = pier
+        return {k: np.ascontiguousarray(out[k], dtype=float) for k in FLOE_STATE_FIELDS}
+
+    def _fluid_rows(self, name: str, n: int) -> np.ndarray:
+        v = np.asarray(getattr(self.engine, name), dtype=float)
+        return v.reshape(n, 3) if v.size == 3 * n else np.zeros((n, 3))
+
+    def _contact_loads(self, ids: np.ndarray, station_m: np.ndarray):
+        """Per floe (rows in ``ids`` order): the force from other floes, its part from floes
+        whose centres lie upstream (smaller station), the force from structures, and 1 + the
+        pier pressing hardest (0: none)."""
+        eng = self.engine
+        n = ids.size
+        floe, upstream, structure = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+        c = eng.contacts()
+        a = np.searchsorted(ids, np.asarray(c["id_a"], dtype=np.int64))
+        b_id = np.asarray(c["id_b"], dtype=np.int64)
+        f = np.asarray(c["force_on_a_N"], dtype=float).reshape(-1, 3)
+        wall = b_id < 0                      # a plane wall of a law without structure contacts
+        np.add.at(structure, a[wall], f[wall])
+        a, b, f = a[~wall], np.searchsorted(ids, b_id[~wall]), f[~wall]
+        np.add.at(floe, a, f)
+        np.add.at(floe, b, -f)
+        a_up = station_m[b] < station_m[a]   # b lies upstream of a: b presses on a's upstream side
+        np.add.at(upstream, a[a_up], f[a_up])
+        b_up = station_m[a] < station_m[b]
+        np.add.at(upstream, b[b_up], -f[b_up])
+        pier = np.zeros(n)
+        if hasattr(eng, "structure_contacts") and self._structures_added:
+            sc = eng.structure_contacts()
+            r = np.searchsorted(ids, np.asarray(sc["id"], dtype=np.int64))
+            fs = np.asarray(sc["force_on_floe_N"], dtype=float).reshape(-1, 3)
+            np.add.at(structure, r, fs)
+            on_pier = np.asarray(sc["kind"]) == 1
+            best = np.zeros(n)
+            mag = np.linalg.norm(fs, axis=1)
+            for row, k, m in zip(r[on_pier], np.asarray(sc["index"])[on_pier], mag[on_pier]):
+                if m > best[row] or pier[row] == 0:
+                    best[row], pier[row] = m, float(k) + 1.0
+        return floe, upstream, structure, pier
 
     # ------------------------------------------------------------ floes in and out of the reach
     def _channel_coordinates(self) -> tuple[np.ndarray, np.ndarray]:

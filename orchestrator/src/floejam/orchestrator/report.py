@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import ice_at_piers as _at_piers
 from . import jam as _jam
 from . import runfolder
 from . import scenario as _scenario
@@ -224,6 +225,8 @@ def part_numbers(p: Part) -> dict[str, Any]:
     total_impulse = p.per_window("impulse_Ns", how=sum) if p.loads else []
     out["impulse_cv"] = _cv(total_impulse)
     out.update(detect_jam(p))
+    at = _at_piers.design_at_piers(p.folder / p.design, p.piers)
+    out["at_piers"] = at
     return out
 
 
@@ -398,7 +401,7 @@ def _particle_files(study: Path) -> str:
             problems.append(f"{name}: {exc}")
             continue
         out = study / "paraview"
-        particles.write_vtp(out / f"{name}.vtp", floes)
+        particles.write_vtp(out / f"{name}.vtp", {k: v for k, v in floes.items() if k != "t_s"})
         particles.write_pvd(out / f"{name}.pvd", [(float(floes["t_s"][0]), f"{name}.vtp")])
         written.append(f"paraview/{name}.pvd ({len(floes['radius_m'])} floes at t = "
                        f"{floes['t_s'][0]:g} s)")
@@ -534,6 +537,39 @@ def write_report(study: Path, crushing_pressure_pa: float | None = None,
     d.table(["seed", "ice", "design", "w (m)", "t (m)", "AASHTO crushing F (kN)",
              "simulated raw peak (kN)", "simulated / AASHTO"], arows)
 
+    d.h(2, "Ice at the piers: thickening and the load sources of lodged floes")
+    d.p("From the particle frames of each design run (every outputs.particles_interval_s; "
+        "docs/buckland.md says how each figure is computed). Near: the mean solid ice per area "
+        f"(m, an equivalent thickness) within {_at_piers.NEAR_DIAMETERS:g} pier diameters "
+        "upstream of each pier's face, averaged over the piers and frames; far: the solid ice "
+        f"per covered area of the floes {_at_piers.FAR_FIELD_M[0]:g} m to "
+        f"{_at_piers.FAR_FIELD_M[1]:g} m upstream; thickening: near / far. Lodged: floes at "
+        f"least {_at_piers.LARGE_DIAMETER_M:g} m across touching a pier and slower than "
+        f"{_at_piers.LODGED_SPEED_MS:g} m/s, with the mean (over their samples) of the "
+        "streamwise push of the floes upstream of them, of the water drag on them and of the "
+        "structures' reaction (kN). A push several times the drag says the lodged floe passes "
+        "on the load of the ice behind it, the seed's explanation of the mixture's larger "
+        "loads.")
+    prow = []
+    for p in parts:
+        at = numbers[(p.seed, p.condition, p.design)]["at_piers"]
+        if at is None:
+            continue
+        prow.append([str(p.seed), p.condition, p.design, str(at["frames"]),
+                     _fmt(at["near_solid_m"]), _fmt(at["near_solid_max_m"]),
+                     _fmt(at["far_solid_m"]), _fmt(at["thickening_ratio"]),
+                     str(at["lodged_floes"]), str(at["lodged_samples"]),
+                     _fmt(at["lodged_largest_m"]), _fmt(at["upstream_push_N"], "kN"),
+                     _fmt(at["drag_N"], "kN"), _fmt(at["structure_N"], "kN"),
+                     _fmt(at["push_to_drag"])])
+    if prow:
+        d.table(["seed", "ice", "design", "frames", "near (m)", "near max (m)", "far (m)",
+                 "thickening", "lodged floes", "samples", "largest (m)", "push from upstream",
+                 "drag", "structures", "push / drag"], prow)
+    else:
+        d.p("Not available: no finished design run with piers wrote particle frames "
+            "(outputs.particles_interval_s = 0, or runs shorter than the interval).")
+
     d.h(2, "The paper's findings")
     d.p("Per design and seed, the mixture against the single layer of 3 m floes: the ratio of "
         "the peak window impulse, of the raw, 0.1 s filtered and window-mean peaks, and of the "
@@ -590,6 +626,8 @@ def write_report(study: Path, crushing_pressure_pa: float | None = None,
     runfolder.write_atomic(md, d.markdown())
     runfolder.write_atomic(hp, d.html(study))
     def clean(v):
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
         return None if isinstance(v, float) and not math.isfinite(v) else v
     runfolder.write_atomic(study / "report.json", json.dumps(
         [{"seed": s, "condition": c, "design": dsg, **{k: clean(v) for k, v in n.items()}}

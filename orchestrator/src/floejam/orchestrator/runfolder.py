@@ -10,6 +10,8 @@ Layout::
     <design>/pier_series.csv full-rate pier loads (every outputs.pier_series_interval_s)
     <design>/sections.csv    per-section ice statistics and flow state at the output interval
     spinup/sections.csv      the same during the spin-up
+    <part>/particles.pvd     ParaView collection of the particle frames of the spin-up or a design
+    <part>/particles/frame_<window>.vtp   every floe at each outputs.particles_interval_s
     summary.json             per design: peak and mean pier force, peak moment, ... (written last)
 
 Every file is written under a temporary name and renamed into place: whole files with

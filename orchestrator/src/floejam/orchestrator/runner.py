@@ -35,6 +35,7 @@ from . import measure
 from .jam import JamWatch
 from .lockstep import (NODES, RELAXED_BY_SCHEME, ImplicitSettings, Lockstep, LockstepError,
                        WindowResult, check_interfaces)
+from .particles import ParticleSeries
 from .progress import Progress
 from .runfolder import PierLoads, PierSeries, RunFolder, SectionStats, SeriesWriter, write_atomic
 from .scenario import BASELINE, Scenario
@@ -355,6 +356,7 @@ class CoupledRun:
         passage: IcePassage | None = None
         iterations: IterationLog | None = None
         jam: JamWatch | None = None
+        frames = ParticleSeries(self.folder.path / "spinup")
         try:
             check_interfaces(self.reads)
             if self.resume_from is None:
@@ -387,6 +389,7 @@ class CoupledRun:
                                                          self.every)
                     passage, iterations = self._part_series(d.design)
                     jam = JamWatch(self.reach.structure_station_m)
+                    frames = ParticleSeries(self.folder.path / d.design)
                 result = self._window_result(self._window, d.window_start_s, d.step_fields(),
                                              iterations)
                 fields = {}
@@ -402,6 +405,9 @@ class CoupledRun:
                                 {f.name: pl[f.name] for f in pl.spec.fields})
                     ps = result.outputs["pier_series"]
                     series.write(self._window, {f.name: ps[f.name] for f in ps.spec.fields})
+                fs = result.outputs["floe_states"]
+                frames.write(self._window, result.t_end_s,
+                             {f.name: fs[f.name] for f in fs.spec.fields})
                 dm = result.outputs["dem_metrics"]
                 self._last_metrics = {k: float(dm[k]) for k in METRIC_FIELDS}
                 passage.write(self._window, result.t_end_s, self._last_metrics)

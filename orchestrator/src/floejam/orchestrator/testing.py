@@ -42,6 +42,11 @@ def pier_series_at_end(t_end_s: float, loads: Mapping[str, np.ndarray]) -> dict[
             "force_z_N": np.asarray(loads["mean_force_z_N"], dtype=float),
             "moment_x_Nm": -2.0 * fy, "moment_y_Nm": 2.0 * fx, "moment_z_Nm": zero}
 
+def no_floe_states() -> dict[str, np.ndarray]:
+    """A test DEM's floe_states: it has no floes, so every window's frame is empty."""
+    return {f.name: np.zeros(0) for f in SCHEMA.kind("floe_states").fields}
+
+
 class Bus:
     """The driver's Link on a fake clock (``clock()``); nodes register themselves in ``nodes``."""
 
@@ -222,7 +227,7 @@ class FakeNode:
             t_end = step.model_time_s + float(step["dt_s"])
             return {"ice_statistics": stats, "pier_loads": loads,
                     "pier_series": pier_series_at_end(t_end, loads),
-                    "dem_metrics": self._metrics(step)}
+                    "floe_states": no_floe_states(), "dem_metrics": self._metrics(step)}
         rate = self.stage_rates(w)
         flow = {"stage_m": np.full(self.sections, 22.5),
                 "under_ice_velocity_ms": np.full(self.sections, 1.0),

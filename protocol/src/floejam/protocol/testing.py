@@ -38,7 +38,7 @@ def messages(draw, kinds=tuple(SCHEMA.kinds)):
     """Any valid message of one of ``kinds``: every header value and field value the format allows."""
     kind = SCHEMA.kind(draw(st.sampled_from(kinds)))
     rows = {"section": draw(st.integers(0, 12)), "pier": draw(st.integers(0, 5)),
-            "sample": draw(st.integers(0, 12))}
+            "sample": draw(st.integers(0, 12)), "floe": draw(st.integers(0, 12))}
     values = {f.name: draw(field_values(f, rows.get(f.location, 1))) for f in kind.fields}
     return Message(
         kind.name,
@@ -51,7 +51,8 @@ def messages(draw, kinds=tuple(SCHEMA.kinds)):
     )
 
 
-def sample_values(kind: str, sections: int = 3, piers: int = 2, samples: int = 4) -> dict:
+def sample_values(kind: str, sections: int = 3, piers: int = 2, samples: int = 4,
+                  floes: int = 3) -> dict:
     """Valid, simple values for every field of a kind."""
     out = {}
     for f in SCHEMA.kind(kind).fields:
@@ -64,7 +65,8 @@ def sample_values(kind: str, sections: int = 3, piers: int = 2, samples: int = 4
         elif f.location == "scalar":
             out[f.name] = 1.0
         else:
-            n = {"section": sections, "pier": piers, "sample": samples}[f.location]
+            n = {"section": sections, "pier": piers, "sample": samples,
+                 "floe": floes}[f.location]
             out[f.name] = np.arange(n, dtype=np.float64) + (0.0 if f.type == "count" else 0.5)
     return out
 

@@ -373,8 +373,10 @@ ENTRIES: tuple[Key | Table, ...] = (
     Key("outputs.pier_series_interval_s", FLOAT, "Interval of the DEM's full-rate pier load "
         "series, DESIGN/pier_series.csv (the DEM step ending nearest each multiple; every step "
         "when shorter than the step).", "s", default=0.01, gt=0),
-    Key("outputs.particles_interval_s", FLOAT, "Interval of the ParaView particle files; 0 writes "
-        "none.", "s", default=0.0, ge=0),
+    Key("outputs.particles_interval_s", FLOAT, "Interval of the ParaView particle frames, a whole "
+        "number of coupling windows: every floe's state and the loads on it, PART/particles.pvd "
+        "and PART/particles/frame_WINDOW.vtp for the spin-up and each design; 0 writes none.",
+        "s", default=0.0, ge=0),
     Key("outputs.plots", BOOL, "Draw the figures (layout, loads, stage profiles) at the end.",
         default=True),
 
