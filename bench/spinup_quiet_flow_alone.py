@@ -3,10 +3,12 @@ run is brought in by the porosity ramp, or moved (a diagnostic for coupled.spinu
 test).
 
     python bench/spinup_quiet_flow_alone.py RUN_FOLDER --at T ramp [--ramp S ...] [--shape ...]
+    python bench/spinup_quiet_flow_alone.py RUN_FOLDER --at T settle [--ramp S ...] [--shape ...]
     python bench/spinup_quiet_flow_alone.py RUN_FOLDER --at T drift --speed U [--rise-s TAU]
                                             [--duration-s D] [--spacing-m DX]
 
-RUN_FOLDER is a run of the staged_ramp scenario (its scenario.toml and spinup/sections.csv);
+RUN_FOLDER is a run of the staged_ramp scenario or of any scenario (its scenario.toml and
+spinup/sections.csv or .sections.csv.partial);
 T a model time at which its ice is settled at the measured porosity (in SETTLED). The ice
 statistics of that window are the ice; there is no DEM and no coupling, so what is left is the
 flow's own response.
@@ -14,6 +16,8 @@ flow's own response.
 ``ramp``: from the steady open-water state, 1 s windows with the reported porosity lowered
 linearly from 1.0 to the measured one over S seconds, as the spin-up does (--shape cosine or
 quintic: a ramp with no rate at its ends instead), then 120 s held.
+``settle``: the same ramp, then ``--hold-s`` held: the largest |d stage/dt| after the ramp and
+when it first stays under SETTLED's default bound (1e-4 m/s) for 3 windows.
 ``drift``: from the direct steady solution with the ice held, the ice statistics translated
 downstream (each field shifted in station, linear between sections, so the patch moves
 smoothly) at the speed U (1 - exp(-t / TAU)) (TAU = 0: at U at once), with the ice velocity U;
@@ -90,6 +94,33 @@ def ramp(data, ice, ramp_s, shape="linear", hold_s=120.0):
           f"{100 * after:.2f} cm in the {hold_s:g} s after it")
 
 
+def settle(data, ice, ramp_s, shape="linear", hold_s=2400.0, bound=1e-4, confirm=3):
+    """After the ramp: the largest |d stage/dt| over the sections in the first and the last 300 s
+    of the hold, and when it first stays below ``bound`` for ``confirm`` windows (SETTLED's
+    criterion with the scenario defaults)."""
+    model = model_from_scenario(data)
+    model.initialize()
+    ice = {k: v for k, v in ice.items() if k != "station_m"}
+    has = ice["submerged_envelope_area_m2"] > 0
+    z_prev, ok, settled, rates = model.z.copy(), 0, None, []
+    for w in range(int(round(ramp_s + hold_s))):
+        f = SHAPES[shape](min(1.0, (w + 1.0) / ramp_s))
+        ice["reported_porosity"] = np.where(has, 1.0 - f * (1.0 - ice["porosity"]), 1.0)
+        model.advance(1.0, ice)
+        rate = float(np.max(np.abs(model.z - z_prev)))
+        z_prev = model.z.copy()
+        if w + 1 > ramp_s:
+            rates.append(rate)
+            ok = ok + 1 if rate < bound else 0
+            if ok >= confirm and settled is None:
+                settled = w + 1 - ramp_s
+    rates = np.array(rates)
+    when = f"after {settled:g} s" if settled is not None else "never"
+    print(f"{shape} ramp {ramp_s:g} s: max |d stage/dt| {rates[:300].max():.1e} m/s in the first "
+          f"300 s after it, {rates[-300:].max():.1e} in the last 300 s of {hold_s:g}; below "
+          f"{bound:g} m/s for {confirm} windows {when}")
+
+
 def drift(data, ice, speed, rise_s, duration_s):
     model = model_from_scenario(data)
     st = model.stations
@@ -131,6 +162,10 @@ def main() -> None:
     r = sub.add_parser("ramp")
     r.add_argument("--ramp", type=float, nargs="+", default=[120.0, 300.0])
     r.add_argument("--shape", choices=sorted(SHAPES), nargs="+", default=["linear"])
+    s = sub.add_parser("settle")
+    s.add_argument("--ramp", type=float, nargs="+", default=[300.0])
+    s.add_argument("--shape", choices=sorted(SHAPES), nargs="+", default=["linear"])
+    s.add_argument("--hold-s", type=float, default=2400.0)
     d = sub.add_parser("drift")
     d.add_argument("--speed", type=float, nargs="+", default=[0.75])
     d.add_argument("--rise-s", type=float, default=12.0)
@@ -147,6 +182,10 @@ def main() -> None:
         for s in a.ramp:
             for shape in a.shape:
                 ramp(data, read_ice(a.run, a.at, n), s, shape)
+    elif a.what == "settle":
+        for s in a.ramp:
+            for shape in a.shape:
+                settle(data, read_ice(a.run, a.at, n), s, shape, a.hold_s)
     else:
         for u in a.speed:
             drift(data, read_ice(a.run, a.at, n), u, a.rise_s, a.duration_s)

@@ -1,5 +1,6 @@
 """The spin-up state machine driven by synthetic measurement sequences."""
 import dataclasses
+import math
 import json
 import logging
 from pathlib import Path
@@ -319,3 +320,17 @@ def test_remaining_run_time_is_known_once_the_designs_run():
     assert m.remaining_run_s() == pytest.approx(13.0)
     _drive(m, quiet)
     assert m.state is State.DONE and m.remaining_run_s() == 0.0
+
+
+def test_the_cosine_ramp_starts_and_ends_with_no_rate_and_takes_as_long():
+    m = U.SpinUp(_settings(porosity_ramp_shape="cosine"))
+    seen = [d for d in _drive(m, Quiet()) if d.state is State.POROSITY_RAMP]
+    ramp = [d.porosity_report_fraction for d in seen]
+    assert m.state is State.DONE and len(ramp) == 10
+    assert ramp == pytest.approx([0.5 - 0.5 * math.cos(math.pi * 0.1 * k) for k in range(1, 11)],
+                                 rel=1e-15)
+    assert ramp[-1] == 1.0 and ramp[4] == pytest.approx(0.5)
+    steps = [b - a for a, b in zip([0.0] + ramp, ramp)]
+    assert steps[0] < 0.1 / 4 and steps[-1] < 0.1 / 4 and max(steps) > 0.1   # slow, fast, slow
+    with pytest.raises(ValueError, match="porosity ramp shape 'smooth'"):
+        U.ramp_fraction(0.5, "smooth")

@@ -388,6 +388,12 @@ def scenario_toml(condition: str, reduced: bool, downstream: str, geometry_dir: 
         "# start of the bend, and the checkpoint is written 50 m above it.",
         f"structure_station_m = {_f(BRIDGE_UPSTREAM_M)}",
         "release_distance_m = 50.0",
+        "# The reach rings for a long time after the ice is brought in (a 3 km pool, 8 m deep,",
+        "# little friction): a 1,500 s ramp that starts and ends with no rate leaves d stage/dt",
+        "# under SETTLED's bound at once; the default 300 s linear ramp leaves 6e-4 to 1.6e-3 m/s",
+        "# for the whole SETTLED timeout (docs/buckland.md).",
+        "porosity_ramp_s = 1500.0",
+        'porosity_ramp_shape = "cosine"',
         "",
     ]
     for dname, d in plan.items():

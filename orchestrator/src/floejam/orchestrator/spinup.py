@@ -14,7 +14,7 @@ States and what ends them:
 HYDRO_STEADY    (direct steady solve first) max |d stage/dt| below a bound for N windows
 ICE_PLACED      (floes placed first) at least one floe in the channel, vertical speed below a bound
 VERTICAL        a least time, then max vertical floe speed below a bound
-POROSITY_RAMP   the ramp time has passed (the reported fraction rises linearly 0 -> 1)
+POROSITY_RAMP   the ramp time has passed (the reported fraction rises 0 -> 1, linearly or as a cosine)
 SETTLED         max |d stage/dt| and max vertical floe speed below their bounds for N windows
 RELEASED        leading edge of the ice within the release distance of the structure line
 CHECKPOINT      the driver has written the checkpoint
@@ -67,6 +67,21 @@ RESTORE_CHECKPOINT = "restore_checkpoint"
 ADD_DESIGN = "add_design"
 
 
+
+RAMP_SHAPES = ("linear", "cosine")
+
+
+def ramp_fraction(x: float, shape: str = "linear") -> float:
+    """The reported-porosity fraction at the fraction ``x`` of the ramp's time: ``linear``
+    rises at a constant rate; ``cosine`` (0.5 - 0.5 cos(pi x)) starts and ends with no rate, so
+    the flow is not struck at the ramp's ends and the reach is left with less of the long-wave
+    oscillation that SETTLED waits out (docs/buckland.md measures both on its reach)."""
+    if shape == "linear":
+        return x
+    if shape == "cosine":
+        return 0.5 - 0.5 * math.cos(math.pi * x)
+    raise ValueError(f"porosity ramp shape {shape!r}: expected one of {', '.join(RAMP_SHAPES)}")
+
 @dataclass(frozen=True)
 class SpinupSettings:
     """The numbers the machine decides on (see docs/scenarios.md, [spinup])."""
@@ -89,6 +104,7 @@ class SpinupSettings:
     run_duration_s: float
     designs: tuple[str, ...]
     procedure: str = "staged"     # or "abrupt": ICE_PLACED goes straight to RELEASED
+    porosity_ramp_shape: str = "linear"   # or "cosine": no rate at the ramp's two ends
 
     @classmethod
     def from_scenario(cls, scenario) -> "SpinupSettings":
@@ -208,7 +224,8 @@ class SpinUp:
         if self.state in (State.HYDRO_STEADY, State.ICE_PLACED, State.VERTICAL):
             return 0.0
         if self.state is State.POROSITY_RAMP:
-            return min(1.0, max(0.0, (t_s - self.entered_t_s) / self.s.porosity_ramp_s))
+            x = min(1.0, max(0.0, (t_s - self.entered_t_s) / self.s.porosity_ramp_s))
+            return ramp_fraction(x, self.s.porosity_ramp_shape)
         return 1.0
 
     def directive(self) -> Directive:

@@ -281,7 +281,11 @@ ENTRIES: tuple[Key | Table, ...] = (
         "largest vertical floe speed is below this.", "m/s", default=0.005, gt=0),
     Key("spinup.vertical_timeout_s", FLOAT, "VERTICAL timeout.", "s", default=600.0, gt=0),
     Key("spinup.porosity_ramp_s", FLOAT, "POROSITY_RAMP: time over which the reported porosity "
-        "falls linearly from 1.0 to the measured porosity.", "s", default=300.0, gt=0),
+        "falls from 1.0 to the measured porosity.", "s", default=300.0, gt=0),
+    Key("spinup.porosity_ramp_shape", CHOICE, "POROSITY_RAMP: `linear` lowers the reported "
+        "porosity at a constant rate; `cosine` (0.5 - 0.5 cos(pi t / T) of the way) starts and "
+        "ends with no rate, which leaves a long reach less of the long-wave oscillation SETTLED "
+        "waits out.", default="linear", choices=("linear", "cosine")),
     Key("spinup.settled_max_dstage_dt_m_s", FLOAT, "SETTLED: the flow counts as steady again "
         "when max |d stage/dt| is below this.", "m/s", default=1e-4, gt=0),
     Key("spinup.settled_max_vertical_speed_m_s", FLOAT, "SETTLED: and the floes have stopped "
