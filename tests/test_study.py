@@ -18,6 +18,7 @@ import json
 import os
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -41,14 +42,14 @@ OVERRIDES = {"run.duration_s": 3.0, "spinup.procedure": "abrupt",
 TIMEOUT_S = 1500
 
 
-def _study(out: Path) -> subprocess.CompletedProcess:
+def _study(out: Path, *extra: str) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     env.pop("ZENOH_CONFIG", None)
     env.pop("FLOEJAM_TEST_DEM_NODE_CMD", None)
     env["FLOEJAM_TEST_STUDY_OVERRIDES"] = json.dumps(OVERRIDES)
     return subprocess.run([sys.executable, "-m", "floejam.orchestrator", "study",
                            str(ROOT / "scenarios" / "buckland"), "--reduced", "--seeds", "1",
-                           "--out", str(out)], env=env, capture_output=True, text=True,
+                           "--out", str(out), *extra], env=env, capture_output=True, text=True,
                           timeout=TIMEOUT_S)
 
 
@@ -158,3 +159,52 @@ def test_a_second_run_skips_finished_parts_and_reruns_an_unfinished_one(smoke):
     for p, t in stamps.items():
         if p.parent != victim:
             assert p.stat().st_mtime_ns == t, p
+
+
+# ----------------------------------------------------------------------------- sensitivity
+VARIANT_KEYS = {"kn_x4": ("contact", "stiffness_modulus_pa", 4e7),
+                "kn_div4": ("contact", "stiffness_modulus_pa", 2.5e6),
+                "drag_convention": ("fluid", "drag_convention", "seed_eq5"),
+                # 2 g n_i^2 / (h / 2)^(1/3) with n_i = 0.02 and the open-water depth over the
+                # thalweg at the upstream bridge line, 8.107 m (docs/buckland.md)
+                "drag_tangential_roughness": ("fluid", "drag_tangential",
+                                              2 * 9.81 * 0.02**2 / (8.107 / 2) ** (1 / 3)),
+                "momentum_exchange": ("flow", "momentum_exchange", "dem_drag")}
+
+
+@pytest.fixture(scope="module")
+def sensitivity(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sensitivity") / "out"
+    done = _study(out, "--sensitivity", "--conditions", "single_layer", "--designs", "bridge_3")
+    assert done.returncode == 0, done.stderr[-4000:]
+    return out, done
+
+
+def test_sensitivity_runs_each_variant_of_seed_1_and_compares_it(sensitivity):
+    out, done = sensitivity
+    info = json.loads((out / "study.json").read_text())
+    assert info["conditions_run"] == ["single_layer"] and info["designs_run"] == ["bridge_3"]
+    assert sorted(info["sensitivity"]) == sorted(VARIANT_KEYS)
+    assert not (out / "seed_1" / "mixture").exists()
+    assert sorted(p.name for p in (out / "seed_1" / "single_layer").iterdir() if p.is_dir()) \
+        == ["bridge_3", "spinup"]
+    base = tomllib.loads((out / "seed_1" / "single_layer" / "scenario.toml").read_text())
+    for name, (table, key, value) in VARIANT_KEYS.items():
+        where = out / "sensitivity" / name / "single_layer"
+        for part in ("spinup", "bridge_3"):
+            assert (where / part / "summary.json").is_file(), (name, part)
+        scen = tomllib.loads((where / "scenario.toml").read_text())
+        if isinstance(value, str):
+            assert scen[table][key] == value, name
+        else:
+            assert scen[table][key] == pytest.approx(value, rel=1e-3), name
+        assert scen[table][key] != base[table][key]
+        # nothing else changed
+        scen[table][key] = base[table][key]
+        assert scen == base, name
+    md = (out / "report.md").read_text()
+    assert "## Sensitivity (seed 1)" in md
+    for name in VARIANT_KEYS:
+        assert f"| {name} | single_layer | bridge_3 |" in md
+    assert "Finished design runs: 1 of 1." in md
+

@@ -30,8 +30,10 @@ def test_study_scenarios_get_the_seed_absolute_geometry_and_overrides(monkeypatc
     files = study.scenario_files(BUCKLAND, reduced=True)
     assert sorted(files) == sorted(study.CONDITIONS)
     parts = study.plan_parts(files, 2, study.test_overrides())
-    assert [(k, c) for k, c, _ in parts] == [(k, c) for k in (1, 2) for c in files]
-    for k, c, scen in parts:
+    assert [(k, c) for _, k, c, _, _ in parts] == [(k, c) for k in (1, 2) for c in files]
+    assert [str(f) for f, *_ in parts] == [f"seed_{k}/{c}" for k in (1, 2) for c in files]
+    for _, k, c, scen, variant in parts:
+        assert variant == {}
         assert scen["scenario.seed"] == k
         assert scen["run.duration_s"] == 4.0
         assert Path(scen["geometry.sections_file"]).is_absolute()
@@ -63,5 +65,34 @@ def test_refusals(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv(study.TEST_OVERRIDES_ENV, json.dumps({"nosuch.key": 1}))
     rc = cli.main(["study", str(BUCKLAND), "--reduced", "--out", str(tmp_path / "o3")])
     assert rc == 2 and "nosuch.key" in capsys.readouterr().err
-    for name in ("o1", "o2", "o3"):
+    monkeypatch.delenv(study.TEST_OVERRIDES_ENV)
+    rc = cli.main(["study", str(BUCKLAND), "--reduced", "--designs", "bridge_9", "--out",
+                   str(tmp_path / "o4")])
+    assert rc == 2 and "--designs bridge_9: the study has baseline, bridge_1" in \
+        capsys.readouterr().err
+    rc = cli.main(["study", str(BUCKLAND), "--reduced", "--conditions", "ice_dam", "--out",
+                   str(tmp_path / "o5")])
+    assert rc == 2 and "--conditions ice_dam: the study has single_layer" in \
+        capsys.readouterr().err
+    for name in ("o1", "o2", "o3", "o4", "o5"):
         assert not (tmp_path / name).exists()
+
+
+def test_sensitivity_plans_seed_1_of_each_condition_under_each_variant():
+    """The variants' keys, computed from each condition's resolved scenario; the rest of the
+    scenario as the study's own."""
+    files = study.scenario_files(BUCKLAND, reduced=True)
+    files = {"single_layer": files["single_layer"], "mixture": files["mixture"]}
+    parts = study.plan_parts(files, 2, {}, sensitivity=True)
+    base = {c: s for f, k, c, s, _ in parts if k == 1 and f.parts[0] == "seed_1"}
+    variants = [(f, c, s, v) for f, k, c, s, v in parts if f.parts[0] == "sensitivity"]
+    assert len(parts) == 2 * 2 + len(study.SENSITIVITY) * 2
+    assert {(f.parts[1], c) for f, c, _, _ in variants} == {
+        (n, c) for n in study.SENSITIVITY for c in files}
+    for f, c, scen, v in variants:
+        assert scen["scenario.seed"] == 1 and len(v) == 1
+        (key, value), = v.items()
+        assert scen[key] == value != base[c][key]
+    kn = {f.parts[1]: s["contact.stiffness_modulus_pa"] for f, c, s, _ in variants
+          if c == "mixture" and f.parts[1].startswith("kn_")}
+    assert kn == {"kn_x4": 4e7, "kn_div4": 2.5e6}

@@ -297,6 +297,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "in the report (default: see docs/buckland.md)")
     st.add_argument("--report-only", action="store_true",
                     help="run nothing: write the report of the parts already finished")
+    st.add_argument("--sensitivity", action="store_true",
+                    help="also run seed 1 of every condition and design under each sensitivity "
+                         "variant (contact stiffness x4 and /4, the other drag convention, the "
+                         "tangential drag coefficient from the ice roughness, the other "
+                         "momentum exchange) and compare them in the report")
+    st.add_argument("--conditions", nargs="+", metavar="NAME", default=None,
+                    help="run only these ice conditions (e.g. mixture)")
+    st.add_argument("--designs", nargs="+", metavar="NAME", default=None,
+                    help="run only these designs (e.g. baseline bridge_1)")
     st.set_defaults(func=_cmd_study)
 
     nd = sub.add_parser(

@@ -95,6 +95,7 @@ class Part:
     sections: list[dict[str, float]] = field(default_factory=list)
     structure_station_m: float | None = None
     thickness_m: float = 1.0
+    variant: str = ""        # a sensitivity variant's name; "" for the study itself
 
     # -- per-window series over the design's piers
     def times(self) -> list[float]:
@@ -110,33 +111,45 @@ class Part:
 FILTER_S = 0.1               # the filter of the peaks (a moving average of the full-rate series)
 
 
-def moving_average_peak_N(series: list[dict[str, float]], window_s: float = FILTER_S) -> float:
-    """The largest magnitude of the force vector averaged over ``window_s`` (a trailing moving
-    average of whole windows of samples), over the piers of a full-rate pier series
-    (``pier_series.csv``: t_s, pier, force_x_N, force_y_N, force_z_N)."""
+def filtered_series(series: list[dict[str, float]], window_s: float = FILTER_S
+                    ) -> dict[int, tuple[Any, Any, Any]]:
+    """Per pier of a full-rate pier series (``pier_series.csv``: t_s, pier, force_x_N, ...): the
+    sample times, the force magnitude, and the magnitude of the force vector averaged over
+    ``window_s`` (a trailing moving average of whole windows of samples; NaN before the first
+    full window)."""
     import numpy as np
 
     by_pier: dict[int, list[dict[str, float]]] = defaultdict(list)
     for r in series:
         by_pier[int(r["pier"])].append(r)
-    peak = 0.0
-    for rows in by_pier.values():
+    out = {}
+    for pier, rows in sorted(by_pier.items()):
         rows.sort(key=lambda r: r["t_s"])
         t = np.array([r["t_s"] for r in rows])
-        if t.size < 2:
-            continue
-        dt = float(np.median(np.diff(t)))
-        k = max(1, int(round(window_s / dt)))
-        if t.size < k:
-            continue
         f = np.array([[r["force_x_N"], r["force_y_N"], r["force_z_N"]] for r in rows])
-        c = np.vstack([np.zeros(3), np.cumsum(f, axis=0)])
-        mean = (c[k:] - c[:-k]) / k
-        peak = max(peak, float(np.linalg.norm(mean, axis=1).max()))
+        filt = np.full(t.size, np.nan)
+        if t.size >= 2:
+            k = max(1, int(round(window_s / float(np.median(np.diff(t))))))
+            if t.size >= k:
+                c = np.vstack([np.zeros(3), np.cumsum(f, axis=0)])
+                filt[k - 1:] = np.linalg.norm((c[k:] - c[:-k]) / k, axis=1)
+        out[pier] = (t, np.linalg.norm(f, axis=1), filt)
+    return out
+
+
+def moving_average_peak_N(series: list[dict[str, float]], window_s: float = FILTER_S) -> float:
+    """The largest magnitude of the force vector averaged over ``window_s`` (a trailing moving
+    average of whole windows of samples), over the piers of a full-rate pier series."""
+    import numpy as np
+
+    peak = 0.0
+    for _, _, filt in filtered_series(series, window_s).values():
+        if np.isfinite(filt).any():
+            peak = max(peak, float(np.nanmax(filt)))
     return peak
 
 
-def _load_part(seed: int, condition: str, design: str, folder: Path) -> Part:
+def _load_part(seed: int, condition: str, design: str, folder: Path, variant: str = "") -> Part:
     summary = json.loads((folder / runfolder.SUMMARY).read_text())["designs"][design]
     scen = _scenario.loads((folder / runfolder.SCENARIO).read_text(), str(folder))
     piers = [] if design == _scenario.BASELINE else list(scen["designs"][design]["piers"])
@@ -146,7 +159,15 @@ def _load_part(seed: int, condition: str, design: str, folder: Path) -> Part:
                 _read_csv(folder / design / "pier_series.csv"),
                 _read_csv(folder / design / "dem_metrics.csv"),
                 _read_csv(folder / design / "sections.csv"),
-                scen["spinup"].get("structure_station_m"), thickness)
+                scen["spinup"].get("structure_station_m"), thickness, variant)
+
+
+def _design_runs(cond_dir: Path):
+    """The complete design run folders of one condition's folder (not the spin-up, not a folder
+    moved aside)."""
+    for run in sorted(p for p in cond_dir.iterdir() if p.is_dir()):
+        if run.name != "spinup" and "." not in run.name and runfolder.status(run) == "complete":
+            yield run
 
 
 def finished_parts(study: Path) -> list[Part]:
@@ -157,11 +178,18 @@ def finished_parts(study: Path) -> list[Part]:
         except ValueError:
             continue
         for cond_dir in sorted(p for p in seed_dir.iterdir() if p.is_dir()):
-            for run in sorted(p for p in cond_dir.iterdir() if p.is_dir()):
-                if run.name == "spinup" or "." in run.name:
-                    continue
-                if runfolder.status(run) == "complete":
-                    parts.append(_load_part(seed, cond_dir.name, run.name, run))
+            parts += [_load_part(seed, cond_dir.name, run.name, run)
+                      for run in _design_runs(cond_dir)]
+    return parts
+
+
+def sensitivity_parts(study: Path) -> list[Part]:
+    """The finished design runs of the sensitivity variants (seed 1)."""
+    parts = []
+    for var_dir in sorted(p for p in (study / "sensitivity").glob("*") if p.is_dir()):
+        for cond_dir in sorted(p for p in var_dir.iterdir() if p.is_dir()):
+            parts += [_load_part(1, cond_dir.name, run.name, run, var_dir.name)
+                      for run in _design_runs(cond_dir)]
     return parts
 
 
@@ -256,11 +284,18 @@ def _figures(p: Part, fig_dir: Path) -> list[tuple[str, str]]:
     name = f"seed{p.seed}_{p.condition}_{p.design}"
     out = []
     fig, ax = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    full = filtered_series(p.series) if p.series else {}
     if p.loads:
         for j in range(len(p.piers)):
             rows = [r for r in p.loads if int(r["pier"]) == j]
             t = [r["t_s"] for r in rows]
-            ax[0, 0].plot(t, [r["max_force_N"] / 1e3 for r in rows], lw=0.8, label=f"pier {j}")
+            if j in full:
+                ts, raw, filt = full[j]
+                ax[0, 0].plot(ts, raw / 1e3, lw=0.4, alpha=0.45, label=f"pier {j}")
+                ax[0, 0].plot(ts, filt / 1e3, lw=0.9, color=ax[0, 0].lines[-1].get_color())
+            else:
+                ax[0, 0].plot(t, [r["max_force_N"] / 1e3 for r in rows], lw=0.8,
+                              label=f"pier {j}")
             ax[0, 0].plot(t, [r["mean_force_horizontal_N"] / 1e3 for r in rows], lw=0.8,
                           ls=":", color=ax[0, 0].lines[-1].get_color())
             ax[0, 1].plot(t, [r["mean_force_direction_deg"] if r["mean_force_horizontal_N"] > 0
@@ -268,7 +303,9 @@ def _figures(p: Part, fig_dir: Path) -> list[tuple[str, str]]:
             ax[1, 0].plot(t, [r["max_overturning_moment_Nm"] / 1e3 for r in rows], lw=0.8)
         if len(p.piers) <= 4:
             ax[0, 0].legend(fontsize=7)
-    ax[0, 0].set_ylabel("force (kN): window max, dotted window mean")
+    ax[0, 0].set_ylabel(f"force (kN): full rate (faint), {FILTER_S:g} s filtered, dotted "
+                        "1 s window mean" if full else
+                        "force (kN): window max, dotted window mean", fontsize=8)
     ax[0, 1].set_ylabel("direction of the window-mean force (deg from +x)")
     ax[1, 0].set_ylabel("overturning moment, window max (kN m)")
     if p.metrics:
@@ -288,8 +325,9 @@ def _figures(p: Part, fig_dir: Path) -> list[tuple[str, str]]:
     fname = f"{name}_loads.png"
     fig.savefig(fig_dir / fname, dpi=90)
     plt.close(fig)
-    out.append((fname, f"{p.condition}, {p.design}, seed {p.seed}: pier force (window maximum "
-                       "and window mean), its direction, overturning moment, ice passage"))
+    out.append((fname, f"{p.condition}, {p.design}, seed {p.seed}: pier force (full rate, "
+                       f"{FILTER_S:g} s filtered and 1 s window mean), its direction, "
+                       "overturning moment, ice passage"))
     return out
 
 
@@ -457,6 +495,39 @@ def _ratio(a: float, b: float) -> float:
     return a / b if b > 0 else math.nan
 
 
+SENSITIVITY_COLUMNS = (("peak_force_raw_N", "raw peak", "kN"),
+                       ("peak_window_mean_force_N", "window-mean peak", "kN"),
+                       ("mean_force_N", "mean force", "kN"),
+                       ("peak_window_impulse_Ns", "peak window impulse", "kN"),
+                       ("impulse_cv", "impulse CV", ""))
+
+
+def _sensitivity_section(d: "Doc", info: dict[str, Any], numbers: dict, parts: list[Part]) -> None:
+    d.h(2, "Sensitivity (seed 1)")
+    d.p("Seed 1 of each condition and design run again under each variant; each figure beside "
+        "its ratio to the same design of the study itself (seed 1). Forces in kN. The variants: "
+        + "; ".join(f"{name}: {v['what']} ({json.dumps(v['overrides'])})"
+                    for name, v in info["sensitivity"].items()) + ".")
+    rows = []
+    for p in sorted(parts, key=lambda q: (q.variant, q.condition, q.design)):
+        n = part_numbers(p)
+        base = numbers.get((1, p.condition, p.design))
+        row = [p.variant, p.condition, p.design]
+        for key, _, unit in SENSITIVITY_COLUMNS:
+            ratio = _ratio(n[key], base[key]) if base is not None else None
+            row += [_fmt(n[key], unit), _fmt(ratio)]
+        row += [str(n["ice_passed_floes"]), _fmt(n["jammed"]),
+                "-" if base is None else _fmt(base["jammed"])]
+        rows.append(row)
+    if rows:
+        header = ["variant", "ice", "design"]
+        for _, label, _ in SENSITIVITY_COLUMNS:
+            header += [label, "/ base"]
+        d.table(header + ["floes passed", "jammed", "base jammed"], rows)
+    else:
+        d.p("No sensitivity run has finished yet.")
+
+
 def write_report(study: Path, crushing_pressure_pa: float | None = None,
                  figures: bool = True) -> tuple[Path, Path]:
     """Write report.md, report.html and the figures of a study folder; returns the two paths."""
@@ -600,6 +671,9 @@ def write_report(study: Path, crushing_pressure_pa: float | None = None,
         runs = [n for (s, c, dsg), n in numbers.items() if c == cond and n["piers"] > 0]
         jams = [n for n in runs if n["jammed"]]
         d.p(f"{cond}: {len(jams)} of {len(runs)} design runs with piers jammed.")
+
+    if info.get("sensitivity"):
+        _sensitivity_section(d, info, numbers, sensitivity_parts(study))
 
     if figures:
         _plan_figures(study, info, fig_dir, d)

@@ -7,6 +7,7 @@ A study folder (``--out``) holds::
     seed_<k>/<condition>/scenario.toml   the scenario as run (seed k, geometry paths absolute)
     seed_<k>/<condition>/spinup/         the run folder of ``floejam spinup``
     seed_<k>/<condition>/<design>/       the run folder of ``floejam run --from`` for one design
+    sensitivity/<variant>/<condition>/   with --sensitivity: seed 1 again under each variant
     report.md, report.html, report_figures/
 
 A part (spin-up or design) is finished when its run folder is complete: ``summary.json`` is
@@ -14,6 +15,12 @@ written atomically as the run folder's last file and the RUNNING marker removed 
 (:func:`runfolder.status`). Running the same command again skips every finished part. A part
 whose folder exists and is not complete (failed, interrupted, killed) is moved aside to
 ``<name>.unfinished-<n>`` (kept, not deleted) and run again.
+
+``--sensitivity`` also runs, for layout seed 1, every condition and design again under each
+variant of :data:`SENSITIVITY` (the contact stiffness times 4 and divided by 4, the other drag
+convention, the tangential drag coefficient from the ice roughness, the other way the ice acts on
+the water), and the report compares each with the base run. ``--conditions`` and ``--designs``
+limit a study (and its variants) to some of its conditions and designs.
 
 The environment variable ``FLOEJAM_TEST_STUDY_OVERRIDES`` (a JSON object of dotted scenario keys
 and values, e.g. ``{"run.duration_s": 4}``; a key that is a condition's name holds an object of
@@ -71,6 +78,61 @@ def test_overrides() -> dict[str, Any]:
     return value
 
 
+GRAVITY_M_S2 = 9.81
+
+
+def roughness_drag_coefficient(data: dict[str, Any]) -> float:
+    """The tangential drag coefficient (standard convention, on plan area) that gives the ice's
+    own boundary shear: with the Manning formula on the ice's half of the flow,
+    tau = rho g n_i^2 u^2 / R^(1/3), and tau = 0.5 rho C u^2, so C = 2 g n_i^2 / R^(1/3), with
+    n_i = flow.ice_manning_n and R half the open-water depth over the thalweg at the structure
+    station (the flow model's direct steady solve of the scenario)."""
+    import numpy as np
+
+    from floejam.hydraulics.scenario_adapter import model_from_scenario
+
+    m = model_from_scenario(data)
+    m.initialize()
+    stage = np.asarray(m.outputs()["stage_m"], dtype=float)
+    st = np.array([s.station_m for s in m.channel.sections])
+    j = int(np.argmin(np.abs(st - float(data["spinup"]["structure_station_m"]))))
+    depth = float(stage[j] - np.min(m.channel.sections[j].elevation_m))
+    n = float(data["flow"]["ice_manning_n"])
+    return 2.0 * GRAVITY_M_S2 * n * n / (0.5 * depth) ** (1.0 / 3.0)
+
+
+def _other(value: str, choices: tuple[str, str]) -> str:
+    return choices[1] if value == choices[0] else choices[0]
+
+
+# name -> (what it changes, the overrides it makes of a resolved scenario)
+SENSITIVITY: dict[str, tuple[str, Any]] = {
+    "kn_x4": ("contact stiffness E_contact times 4",
+              lambda d: {"contact.stiffness_modulus_pa": 4.0 * d["contact"]["stiffness_modulus_pa"]}),
+    "kn_div4": ("contact stiffness E_contact divided by 4",
+                lambda d: {"contact.stiffness_modulus_pa": d["contact"]["stiffness_modulus_pa"] / 4}),
+    "drag_convention": ("the other drag convention (standard: 0.5 rho C A |u| u; seed_eq5: "
+                        "without the 0.5, as eq. 5 is printed)",
+                        lambda d: {"fluid.drag_convention": _other(
+                            d["fluid"]["drag_convention"], ("standard", "seed_eq5"))}),
+    "drag_tangential_roughness": (
+        "tangential drag coefficient from the ice roughness, 2 g n_i^2 / R^(1/3), instead of the "
+        "scenario's",
+        lambda d: {"fluid.drag_tangential": roughness_drag_coefficient(d)}),
+    "momentum_exchange": ("the other way the ice acts on the water (conveyance: the ice "
+                          "roughness; dem_drag: the DEM's drag as the boundary shear, "
+                          "momentum-consistent)",
+                          lambda d: {"flow.momentum_exchange": _other(
+                              d["flow"]["momentum_exchange"], ("conveyance", "dem_drag"))}),
+}
+
+
+def sensitivity_overrides(scen: _scenario.Scenario) -> dict[str, dict[str, Any]]:
+    """Per variant, the scenario keys it changes and their values for this scenario."""
+    data = json.loads(json.dumps(scen.data))
+    return {name: fn(data) for name, (_, fn) in SENSITIVITY.items()}
+
+
 def scenario_files(directory: Path, reduced: bool) -> dict[str, Path]:
     """The study's scenario of each ice condition, by condition name."""
     base = directory / "reduced" if reduced else directory
@@ -83,10 +145,11 @@ def scenario_files(directory: Path, reduced: bool) -> dict[str, Path]:
     return found
 
 
-def study_scenario(path: Path, seed: int, overrides: dict[str, Any]) -> _scenario.Scenario:
+def study_scenario(path: Path, seed: int, overrides: dict[str, Any],
+                   variant: dict[str, Any] | None = None) -> _scenario.Scenario:
     """The scenario of one condition and seed: the file's (loading it makes the geometry file
-    names absolute), with ``scenario.seed`` set and the test overrides applied; validated
-    again."""
+    names absolute), with ``scenario.seed`` set and the test overrides applied, then a
+    sensitivity variant's keys; validated again."""
     try:
         scen = _scenario.load(path)
     except _scenario.ScenarioError as exc:
@@ -103,16 +166,28 @@ def study_scenario(path: Path, seed: int, overrides: dict[str, Any]) -> _scenari
                     _set_dotted(data, key, v)
         else:
             _set_dotted(data, dotted, value)
+    for dotted, value in (variant or {}).items():
+        _set_dotted(data, dotted, value)
     try:
         return _scenario.loads(tomlwrite.dumps(data), f"{path} (seed {seed})", scen.base_dir)
     except _scenario.ScenarioError as exc:
         raise StudyRefused(str(exc)) from None
 
 
-def plan_parts(files: dict[str, Path], seeds: int, overrides: dict[str, Any]):
-    """[(seed, condition, scenario)] in the order they run."""
-    return [(k, c, study_scenario(p, k, overrides))
+def plan_parts(files: dict[str, Path], seeds: int, overrides: dict[str, Any],
+               sensitivity: bool = False):
+    """[(folder, seed, condition, scenario, variant overrides)] in the order they run: every
+    seed, then with ``sensitivity`` seed 1 under each variant."""
+    base = [(Path(f"seed_{k}") / c, k, c, study_scenario(p, k, overrides), {})
             for k in range(1, seeds + 1) for c, p in files.items()]
+    if not sensitivity:
+        return base
+    out = list(base)
+    for folder, k, c, scen, _ in base[:len(files)]:
+        for name, values in sensitivity_overrides(scen).items():
+            out.append((Path("sensitivity") / name / c, 1, c,
+                        study_scenario(files[c], 1, overrides, values), values))
+    return out
 
 
 def _move_aside(folder: Path) -> Path:
@@ -131,7 +206,18 @@ def _part_args(scenario_path: Path, out: Path, threads: int | None, design: str 
 
 
 def _describe(study: dict[str, Any]) -> str:
-    return ", ".join(f"{k}={study[k]}" for k in ("directory", "reduced", "seeds", "overrides"))
+    return ", ".join(f"{k}={study.get(k)}" for k in ("directory", "reduced", "seeds",
+                                                      "overrides", "conditions_run",
+                                                      "designs_run", "sensitivity"))
+
+
+def _chosen(names: list[str] | None, known: list[str], what: str) -> list[str] | None:
+    if not names:
+        return None
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise StudyRefused(f"--{what} {' '.join(unknown)}: the study has {', '.join(known)}")
+    return list(names)
 
 
 def run_study(args: argparse.Namespace, stream=None) -> int:
@@ -144,7 +230,12 @@ def run_study(args: argparse.Namespace, stream=None) -> int:
             raise StudyRefused(f"--seeds {args.seeds}: expected 1 or more")
         overrides = test_overrides()
         files = scenario_files(args.directory, args.reduced)
-        parts = plan_parts(files, args.seeds, overrides)
+        only = _chosen(getattr(args, "conditions", None), list(files), "conditions")
+        if only:
+            files = {c: p for c, p in files.items() if c in only}
+        parts = plan_parts(files, args.seeds, overrides, getattr(args, "sensitivity", False))
+        every = sorted({d for *_, s, _ in parts for d in s.design_names()})
+        designs = _chosen(getattr(args, "designs", None), every, "designs")
     except StudyRefused as exc:
         print(f"floejam study: {exc}", file=stream)
         return EXIT_REFUSED
@@ -153,7 +244,19 @@ def run_study(args: argparse.Namespace, stream=None) -> int:
     study = {"directory": str(args.directory.resolve()), "reduced": bool(args.reduced),
              "seeds": args.seeds, "overrides": overrides,
              "conditions": {c: str(p.resolve()) for c, p in files.items()},
-             "designs": {c: s.design_names() for _, c, s in parts}}
+             "designs": {c: [d for d in s.design_names() if designs is None or d in designs]
+                         for _, _, c, s, _ in parts},
+             }
+    if only:
+        study["conditions_run"] = only
+    if designs:
+        study["designs_run"] = designs
+    if getattr(args, "sensitivity", False):
+        study["sensitivity"] = {
+            name: {"what": SENSITIVITY[name][0],
+                   "overrides": {c: v for f, _, c, _, v in parts
+                                 if f.parts[:2] == ("sensitivity", name)}}
+            for name in SENSITIVITY}
     existing = out / STUDY_FILE
     if existing.exists():
         try:
@@ -176,9 +279,12 @@ def run_study(args: argparse.Namespace, stream=None) -> int:
         print(f"floejam study: ${TEST_OVERRIDES_ENV} changes every scenario: "
               f"{json.dumps(overrides)} (a shortened study, for tests)", file=stream)
 
-    todo = [(k, c, s, d) for k, c, s in parts for d in ["spinup"] + s.design_names()]
-    print(f"floejam study: {len(parts)} spin-ups ({', '.join(files)}; seeds 1-{args.seeds}) "
-          f"and {len(todo) - len(parts)} design runs in {out}"
+    todo = [(f, k, c, s, d) for f, k, c, s, _ in parts
+            for d in ["spinup"] + [x for x in s.design_names() if designs is None or x in designs]]
+    variants = (f", {len(SENSITIVITY)} sensitivity variants of seed 1"
+                if getattr(args, "sensitivity", False) else "")
+    print(f"floejam study: {len(parts)} spin-ups ({', '.join(files)}; seeds 1-{args.seeds}"
+          f"{variants}) and {len(todo) - len(parts)} design runs in {out}"
           + (" (--report-only: none is run)" if getattr(args, "report_only", False) else ""),
           file=stream)
     if getattr(args, "report_only", False):
@@ -187,10 +293,11 @@ def run_study(args: argparse.Namespace, stream=None) -> int:
     t0 = time.monotonic()
     ran_s: list[float] = []
     failures: list[str] = []
-    for i, (k, cond, scen, part) in enumerate(todo, 1):
-        where = out / f"seed_{k}" / cond
+    for i, (rel, k, cond, scen, part) in enumerate(todo, 1):
+        where = out / rel
         folder = where / part
-        label = f"[{i}/{total}] seed {k} {cond} {part}"
+        label = (f"[{i}/{total}] seed {k} {cond} {part}" if rel.parts[0] != "sensitivity"
+                 else f"[{i}/{total}] sensitivity {rel.parts[1]} {cond} {part}")
         if runfolder.status(folder) == "complete":
             print(f"floejam study: {label}: finished before, skipped", file=stream)
             continue
