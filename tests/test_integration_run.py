@@ -147,9 +147,14 @@ def test_particle_frames_hold_every_floe_in_the_reach_and_agree_with_the_pier_lo
     zero; the report's ice-at-the-piers figures computed from them."""
     from floejam.orchestrator import ice_at_piers, particles
 
-    if dem_node == "fake":
-        pytest.skip("the test DEM has no floes: its frames are empty and none is written")
     work, folder, *_ = full_run
+    if dem_node == "fake":
+        # the test DEM has no floes: every floe_states message is empty and no frame is written
+        for part in ("spinup", "baseline", "two_piers"):
+            assert (folder / part / "dem_metrics.csv").is_file()
+            assert not (folder / part / "particles.pvd").exists()
+            assert not (folder / part / "particles").exists()
+        return
     piers = tomllib.loads((folder / "scenario.toml").read_text())["designs"]["two_piers"]["piers"]
     for part in ("spinup", "baseline", "two_piers"):
         frames = particles.read_pvd(folder / part / "particles.pvd")
