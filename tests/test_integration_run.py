@@ -172,7 +172,11 @@ def test_particle_frames_hold_every_floe_in_the_reach_and_agree_with_the_pier_lo
                 assert part == "two_piers" and loads[(t_s, int(k) - 1)] > 0
     at = ice_at_piers.design_at_piers(folder / "two_piers", piers)
     assert at["frames"] == len(particles.read_pvd(folder / "two_piers" / "particles.pvd"))
-    assert at["near_solid_m"] >= 0.0 and at["near_solid_max_m"] >= at["near_solid_m"]
+    assert at["near_solid_max_m"] >= 0.0
+    if at["pier_frames_with_ice"]:
+        assert 0.0 <= at["near_solid_m"] <= at["near_solid_max_m"] and at["far_solid_m"] > 0.0
+    else:
+        assert np.isnan(at["near_solid_m"]) and np.isnan(at["far_solid_m"])
 
 
 def test_lockstep_no_window_skipped_or_repeated_and_both_acks_at_the_same_tag(full_run):

@@ -138,8 +138,9 @@ def test_the_report_is_complete_and_sane(smoke):
         if r["piers"] == 0:
             assert at is None
             continue
-        assert at["frames"] == 3 and at["near_solid_m"] == 0.0 and at["lodged_floes"] == 0
-        assert f"| 1 | {r['condition']} | {r['design']} | 3 | 0 |" in md
+        assert at["frames"] == 3 and at["pier_frames_with_ice"] == 0 and at["lodged_floes"] == 0
+        assert at["near_solid_m"] is None and at["near_solid_max_m"] == 0.0
+        assert f"| 1 | {r['condition']} | {r['design']} | 3 | 0 | - | 0 |" in md
 
 
 def test_a_second_run_skips_finished_parts_and_reruns_an_unfinished_one(smoke):

@@ -13,8 +13,9 @@ the pier itself excluded), sampled on a 0.1 m grid. "Upstream" is against the ce
 tangent carried by the floe nearest the pier (its station is within a few metres of the pier's,
 where the tangent turns by under a degree in the Buckland bend). Far field: the ice arriving,
 the solid ice of the floes whose centres lie 20 m to 100 m upstream of the pier's station,
-divided by the plan area they cover (overlaps counted once, on a 0.25 m grid). Their ratio is
-above 1 where ice piles up in front of the pier; below 1 where the ice before the pier is open.
+divided by the plan area they cover (overlaps counted once, on a 0.25 m grid). Both are averaged
+over the (pier, frame) pairs whose far-field band holds ice; their ratio is above 1 where ice
+piles up in front of the pier, below 1 where the ice before the pier is open.
 
 **Load sources of a lodged large floe** (the seed's explanation of why the mixture loads piers
 harder): a floe at least :data:`LARGE_DIAMETER_M` across, touching a pier and moving slower than
@@ -157,15 +158,21 @@ def design_at_piers(part_dir: Path, piers: list[dict[str, Any]]) -> dict[str, An
     pvd = Path(part_dir) / "particles.pvd"
     if not pvd.is_file() or not piers:
         return None
-    near, far, lodged, frames = [], [], [], 0
+    near, far, every, lodged, frames = [], [], [], [], 0
     for t_s, path in particles.read_pvd(pvd):
         f = frame_at_piers(particles.read_vtp(path), piers)
         frames += 1
-        near += f["near_m"]
-        far += [x for x in f["far_m"] if math.isfinite(x)]
+        every += f["near_m"]
+        # near and far from the piers where ice is arriving (the far-field band holds floes),
+        # so that the frames before the ice comes, or after it has gone, do not dilute them
+        for n, x in zip(f["near_m"], f["far_m"]):
+            if math.isfinite(x):
+                near.append(n)
+                far.append(x)
         lodged += [dict(r, t_s=t_s) for r in f["lodged"]]
     mean = lambda v: float(np.mean(v)) if v else math.nan      # noqa: E731
-    out = {"frames": frames, "near_solid_m": mean(near), "near_solid_max_m": max(near, default=math.nan),
+    out = {"frames": frames, "pier_frames_with_ice": len(near), "near_solid_m": mean(near),
+           "near_solid_max_m": max(every, default=math.nan),
            "far_solid_m": mean(far), "lodged_samples": len(lodged),
            "lodged_floes": len({r["floe_id"] for r in lodged}),
            "lodged_largest_m": max((r["diameter_m"] for r in lodged), default=math.nan),

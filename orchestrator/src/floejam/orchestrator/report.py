@@ -612,9 +612,10 @@ def write_report(study: Path, crushing_pressure_pa: float | None = None,
     d.p("From the particle frames of each design run (every outputs.particles_interval_s; "
         "docs/buckland.md says how each figure is computed). Near: the mean solid ice per area "
         f"(m, an equivalent thickness) within {_at_piers.NEAR_DIAMETERS:g} pier diameters "
-        "upstream of each pier's face, averaged over the piers and frames; far: the solid ice "
-        f"per covered area of the floes {_at_piers.FAR_FIELD_M[0]:g} m to "
-        f"{_at_piers.FAR_FIELD_M[1]:g} m upstream; thickening: near / far. Lodged: floes at "
+        "upstream of each pier's face; far: the solid ice per covered area of the floes "
+        f"{_at_piers.FAR_FIELD_M[0]:g} m to {_at_piers.FAR_FIELD_M[1]:g} m upstream; both "
+        "averaged over the (pier, frame) pairs whose far-field band holds ice (their count in "
+        "'with ice'); near max: over every pier and frame; thickening: near / far. Lodged: floes at "
         f"least {_at_piers.LARGE_DIAMETER_M:g} m across touching a pier and slower than "
         f"{_at_piers.LODGED_SPEED_MS:g} m/s, with the mean (over their samples) of the "
         "streamwise push of the floes upstream of them, of the water drag on them and of the "
@@ -627,6 +628,7 @@ def write_report(study: Path, crushing_pressure_pa: float | None = None,
         if at is None:
             continue
         prow.append([str(p.seed), p.condition, p.design, str(at["frames"]),
+                     str(at["pier_frames_with_ice"]),
                      _fmt(at["near_solid_m"]), _fmt(at["near_solid_max_m"]),
                      _fmt(at["far_solid_m"]), _fmt(at["thickening_ratio"]),
                      str(at["lodged_floes"]), str(at["lodged_samples"]),
@@ -634,7 +636,8 @@ def write_report(study: Path, crushing_pressure_pa: float | None = None,
                      _fmt(at["drag_N"], "kN"), _fmt(at["structure_N"], "kN"),
                      _fmt(at["push_to_drag"])])
     if prow:
-        d.table(["seed", "ice", "design", "frames", "near (m)", "near max (m)", "far (m)",
+        d.table(["seed", "ice", "design", "frames", "with ice", "near (m)", "near max (m)",
+                 "far (m)",
                  "thickening", "lodged floes", "samples", "largest (m)", "push from upstream",
                  "drag", "structures", "push / drag"], prow)
     else:
