@@ -66,8 +66,12 @@ def solid_per_area(frame: dict[str, np.ndarray], points: np.ndarray) -> np.ndarr
     if len(xy) == 0 or len(points) == 0:
         return out
     axy, az, r, density = _plan_terms(frame)
+    # only the floes whose disks can reach the points' bounding box (a pier's half disk is a few
+    # metres across, the frame thousands of floes)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    near = np.flatnonzero(np.all((xy + r[:, None] >= lo) & (xy - r[:, None] <= hi), axis=1))
     tree = cKDTree(points)
-    for i in range(len(xy)):
+    for i in near:
         near = tree.query_ball_point(xy[i], r[i])
         if not near:
             continue

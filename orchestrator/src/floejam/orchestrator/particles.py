@@ -93,19 +93,22 @@ def frame_of_floe_states(states: Mapping[str, Sequence[float]]) -> dict[str, np.
     return frame
 
 
+def _binary(values: np.ndarray) -> str:
+    """VTK's inline binary: base64 of a UInt64 byte count and the raw little-endian data."""
+    raw = values.tobytes()
+    return base64.b64encode(struct.pack("<Q", len(raw)) + raw).decode("ascii")
+
+
 def _array(name: str, values: np.ndarray, kind: str = "Float64") -> str:
     values = np.ascontiguousarray(values, dtype="<f8" if kind == "Float64" else "<f4")
     comps = 1 if values.ndim == 1 else values.shape[1]
-    raw = values.tobytes()
-    body = base64.b64encode(struct.pack("<Q", len(raw)) + raw).decode("ascii")
     return (f'<DataArray type="{kind}" Name="{name}" NumberOfComponents="{comps}" '
-            f'format="binary">{body}</DataArray>')
+            f'format="binary">{_binary(values)}</DataArray>')
 
 
 def _int_array(name: str, values: np.ndarray) -> str:
-    raw = np.ascontiguousarray(values, dtype="<i8").tobytes()
-    body = base64.b64encode(struct.pack("<Q", len(raw)) + raw).decode("ascii")
-    return f'<DataArray type="Int64" Name="{name}" format="binary">{body}</DataArray>'
+    return (f'<DataArray type="Int64" Name="{name}" format="binary">'
+            f'{_binary(np.ascontiguousarray(values, dtype="<i8"))}</DataArray>')
 
 
 def write_vtp(path: Path, frame: Mapping[str, np.ndarray]) -> None:
