@@ -39,23 +39,63 @@ inline Candidate rim_to_plane(const CoreDisk& A, V3 origin, V3 nrm) {
 // Minimises |P(t) - Q(s)|^2 / 2 over the two rims by damped Newton from (t, s).
 // Valid when converged and the KKT conditions of both rims hold (the other point lies on the
 // outer side of each rim: (q - p) . e_rA >= 0 and (p - q) . e_rB >= 0, to round-off).
+//
+// Cost and round-off: a rim point is kept as (cos t, sin t) and a step turns it by the step's
+// angle, with the sine and cosine of a small angle from their Taylor series (below 1e-2 rad the
+// first omitted terms are under 1e-25); only the start and large steps call sincos. f is
+// evaluated relative to A's centre, and a trial counts as no increase when it exceeds f by less
+// than f's round-off: measured in absolute coordinates (floes hundreds of metres from the
+// origin), f could not resolve the last Newton steps, the line search halved them twenty times
+// and gave up, and a quarter of the settled contacts of bench/dem_throughput.py's mono scene
+// lost their rim pair that way and went on to GJK. The search ends after a full Newton step
+// (positive definite Hessian) no longer than kTinyStep.
+namespace refine_detail {
+// A rim point as (cos t, sin t) and w = cos t u + sin t v.
+struct RimPoint {
+  double cs, sn;
+  V3 w;
+};
+inline RimPoint rim_at(const CoreDisk& D, double t) {
+  RimPoint r;
+  r.cs = std::cos(t);
+  r.sn = std::sin(t);
+  r.w = r.cs * D.u + r.sn * D.v;
+  return r;
+}
+// The point r (at angle t) turned by the angle d along its rim: for |d| <= 1e-2 by the sine
+// and cosine of d from their Taylor series (the first omitted terms are below 1e-25), otherwise
+// by sincos of t + d.
+inline RimPoint rim_turned(const CoreDisk& D, const RimPoint& r, double t, double d) {
+  if (!(std::fabs(d) <= 1e-2)) return rim_at(D, t + d);
+  const double d2 = d * d;
+  const double sd = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0) * (1.0 - d2 * (1.0 / 72.0)))));
+  const double cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0) * (1.0 - d2 * (1.0 / 56.0))));
+  RimPoint n;
+  n.cs = r.cs * cd - r.sn * sd;
+  n.sn = r.sn * cd + r.cs * sd;
+  n.w = n.cs * D.u + n.sn * D.v;
+  return n;
+}
+// The rim point of r renormalised (a few turns leave (cos, sin) unit to within a few ulp).
+inline V3 rim_point(const CoreDisk& D, const RimPoint& r) {
+  const double k = 1.0 / std::sqrt(r.cs * r.cs + r.sn * r.sn);
+  return D.c + D.R * ((r.cs * k) * D.u + (r.sn * k) * D.v);
+}
+// A full Newton step no longer than this ends a search: Newton converges quadratically, so the
+// angle is then within about the square of the step of the minimiser.
+constexpr double kTinyStep = 1e-9;
+}  // namespace refine_detail
+
 inline Candidate rim_to_rim(const CoreDisk& A, const CoreDisk& B, double t, double s) {
+  using namespace refine_detail;
   Candidate c;
-  // A rim point and its two derivatives from one cosine and sine (the arithmetic of
-  // CoreDisk::rim, rim_d1 and rim_d2), kept for the next iteration when a trial step is taken.
-  struct RimPoint {
-    double cs, sn;
-    V3 w;  // cos u + sin v
-  };
-  auto at = [](const CoreDisk& D, double tt) {
-    RimPoint r;
-    r.cs = std::cos(tt);
-    r.sn = std::sin(tt);
-    r.w = r.cs * D.u + r.sn * D.v;
-    return r;
-  };
-  RimPoint ra = at(A, t), rb = at(B, s);
-  V3 P = A.c + A.R * ra.w, Q = B.c + B.R * rb.w;
+  // coordinates relative to A's centre: f then carries the round-off of the floes' size, not of
+  // their position in the reach
+  const V3 bc = B.c - A.c;
+  const double sc = A.R + B.R + norm(bc);
+  const double f_tol = 4e-16 * sc * sc;  // f's round-off
+  RimPoint ra = rim_at(A, t), rb = rim_at(B, s);
+  V3 P = A.R * ra.w, Q = bc + B.R * rb.w;
   double fv = 0.5 * norm2(P - Q);
   bool converged = false;
   for (int it = 0; it < 40; ++it) {
@@ -66,40 +106,45 @@ inline Candidate rim_to_rim(const CoreDisk& A, const CoreDisk& B, double t, doub
     const double h11 = dot(P1, P1) + dot(D, P2), h22 = dot(Q1, Q1) - dot(D, Q2), h12 = -dot(P1, Q1);
     const double det = h11 * h22 - h12 * h12;
     double dt, ds;
-    if (h11 > 0.0 && det > 1e-14 * (h11 * h22 + h12 * h12)) {
+    const bool newton = h11 > 0.0 && det > 1e-14 * (h11 * h22 + h12 * h12);
+    if (newton) {
       dt = -(h22 * g1 - h12 * g2) / det;
       ds = -(-h12 * g1 + h11 * g2) / det;
     } else {  // not convex here: a gradient step scaled by the rims' radii
       dt = -g1 / (A.R * A.R + norm(D) * A.R);
       ds = -g2 / (B.R * B.R + norm(D) * B.R);
     }
-    // keep steps within a quarter turn, then backtrack until f does not increase
+    // keep steps within a quarter turn, then backtrack until f does not increase beyond its
+    // round-off
     const double mx = std::max(std::fabs(dt), std::fabs(ds));
     if (mx > 0.785) { dt *= 0.785 / mx; ds *= 0.785 / mx; }
     double lam = 1.0;
-    RimPoint na = at(A, t + dt), nb = at(B, s + ds);
-    V3 NP = A.c + A.R * na.w, NQ = B.c + B.R * nb.w;
+    RimPoint na = rim_turned(A, ra, t, dt), nb = rim_turned(B, rb, s, ds);
+    V3 NP = A.R * na.w, NQ = bc + B.R * nb.w;
     double fn = 0.5 * norm2(NP - NQ);
-    while (fn > fv && lam > 1e-6) {
+    while (fn > fv + f_tol && lam > 1e-6) {
       lam *= 0.5;
-      na = at(A, t + lam * dt);
-      nb = at(B, s + lam * ds);
-      NP = A.c + A.R * na.w;
-      NQ = B.c + B.R * nb.w;
+      na = rim_turned(A, ra, t, lam * dt);
+      nb = rim_turned(B, rb, s, lam * ds);
+      NP = A.R * na.w;
+      NQ = bc + B.R * nb.w;
       fn = 0.5 * norm2(NP - NQ);
     }
-    if (fn > fv) { converged = std::fabs(g1) + std::fabs(g2) <= 1e-12 * (A.R * A.R + B.R * B.R + fv); break; }
-    t += lam * dt; s += lam * ds; fv = fn;
-    // the accepted trial point was evaluated at the same sums t + lam dt, s + lam ds: reused
+    if (fn > fv + f_tol) { converged = std::fabs(g1) + std::fabs(g2) <= 1e-12 * (A.R * A.R + B.R * B.R + fv); break; }
+    t += lam * dt; s += lam * ds; fv = std::min(fv, fn);
     ra = na;
     rb = nb;
     P = NP;
     Q = NQ;
-    if (std::fabs(lam * dt) < 1e-14 && std::fabs(lam * ds) < 1e-14) { converged = true; break; }
+    // a full Newton step this short leaves an error of about its square
+    if ((newton && lam == 1.0 && mx <= kTinyStep) || (std::fabs(lam * dt) < 1e-14 && std::fabs(lam * ds) < 1e-14)) {
+      converged = true;
+      break;
+    }
   }
   if (!converged) return c;
-  c.p = A.rim(t);
-  c.q = B.rim(s);
+  c.p = rim_point(A, ra);
+  c.q = rim_point(B, rb);
   c.t = t;
   c.s = s;
   const V3 D = c.p - c.q;
@@ -111,28 +156,47 @@ inline Candidate rim_to_rim(const CoreDisk& A, const CoreDisk& B, double t, doub
 }
 
 // Minimises the distance from disk A's rim to the line through s0 along the unit e by damped
-// Newton in the rim angle from t. The caller checks that the foot lies on its segment.
+// Newton in the rim angle from t. The caller checks that the foot lies on its segment. As in
+// rim_to_rim: relative to A's centre, rim points turned, f's round-off tolerated by the line
+// search, a tiny full Newton step ends it.
 inline Candidate rim_to_line(const CoreDisk& A, V3 s0, V3 e, double t) {
+  using namespace refine_detail;
   Candidate c;
   auto perp = [&](V3 w) { return w - dot(w, e) * e; };
-  auto f = [&](double tt) { return 0.5 * norm2(perp(A.rim(tt) - s0)); };
-  double fv = f(t);
+  const V3 o = s0 - A.c;
+  const double sc = A.R + norm(o);
+  const double f_tol = 4e-16 * sc * sc;
+  RimPoint r = rim_at(A, t);
+  V3 w = perp(A.R * r.w - o);
+  double fv = 0.5 * norm2(w);
   bool converged = false;
   for (int it = 0; it < 40; ++it) {
-    const V3 P = A.rim(t), P1 = A.rim_d1(t), P2 = A.rim_d2(t);
-    const V3 w = perp(P - s0);
+    const V3 P1 = A.R * (-r.sn * A.u + r.cs * A.v), P2 = -A.R * r.w;
     const double g = dot(w, P1);
     const double h = norm2(perp(P1)) + dot(w, P2);
-    double dt = h > 0.0 ? -g / h : -g / (A.R * A.R);
-    if (std::fabs(dt) > 0.785) dt = dt > 0 ? 0.785 : -0.785;
-    double lam = 1.0, fn = f(t + dt);
-    while (fn > fv && lam > 1e-6) { lam *= 0.5; fn = f(t + lam * dt); }
-    if (fn > fv) { converged = std::fabs(g) <= 1e-12 * (A.R * A.R + fv); break; }
-    t += lam * dt; fv = fn;
-    if (std::fabs(lam * dt) < 1e-14) { converged = true; break; }
+    const bool newton = h > 0.0;
+    double dt = newton ? -g / h : -g / (A.R * A.R);
+    const double mx = std::fabs(dt);
+    if (mx > 0.785) dt = dt > 0 ? 0.785 : -0.785;
+    double lam = 1.0;
+    RimPoint nr = rim_turned(A, r, t, dt);
+    V3 nw = perp(A.R * nr.w - o);
+    double fn = 0.5 * norm2(nw);
+    while (fn > fv + f_tol && lam > 1e-6) {
+      lam *= 0.5;
+      nr = rim_turned(A, r, t, lam * dt);
+      nw = perp(A.R * nr.w - o);
+      fn = 0.5 * norm2(nw);
+    }
+    if (fn > fv + f_tol) { converged = std::fabs(g) <= 1e-12 * (A.R * A.R + fv); break; }
+    t += lam * dt;
+    fv = std::min(fv, fn);
+    r = nr;
+    w = nw;
+    if ((newton && lam == 1.0 && mx <= kTinyStep) || std::fabs(lam * dt) < 1e-14) { converged = true; break; }
   }
   if (!converged) return c;
-  c.p = A.rim(t);
+  c.p = rim_point(A, r);
   c.q = s0 + dot(c.p - s0, e) * e;
   const V3 D = c.p - c.q;
   const V3 era = (1.0 / A.R) * (c.p - A.c);
