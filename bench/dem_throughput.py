@@ -68,6 +68,10 @@ SCENES = {"mono": (800.0, 100.0), "mixed": (550.0, 200.0)}
 # steps of the engine's step; 0: every step (--fluid-interval-s)
 FLUID_INTERVAL_S = [FLUID_UPDATE_INTERVAL_S]
 LAYER_GAP_M = 0.2
+# --shortcut KEY=0|1: the seed law's switches that skip work with the same results (bitwise, or
+# to rounding for warm_rims), set on every engine; the settled snapshot's cache key leaves them out
+SHORTCUTS = ("slab_test", "warm_rims", "plane_cull")
+SHORTCUT_SET: dict[str, float] = {}
 
 
 def scene_layout(name: str, length: float, width: float, seed: int = 1) -> lay.Layout:
@@ -110,7 +114,7 @@ def build(layout: lay.Layout, length: float, width: float, threads: int, law: st
         pos[above, 2] = base + layout.layer[above] * (2.0 * layout.dilation_radius_m[above] + LAYER_GAP_M)
     arrays["positions"] = pos
     if law == "seed":
-        eng = dem.Engine(dt_s=1e-6, contact_law="seed/hopkins_daly", law_params=SEED_LAW,
+        eng = dem.Engine(dt_s=1e-6, contact_law="seed/hopkins_daly", law_params={**SEED_LAW, **SHORTCUT_SET},
                          gravity=(0.0, 0.0, -9.81), threads=threads)
     else:
         eng = dem.Engine(dt_s=1e-5, law_params=LAMMPS_LAW, gravity=(0.0, 0.0, -9.81), threads=threads)
@@ -217,8 +221,15 @@ def main() -> int:
     ap.add_argument("--fluid-interval-s", type=float, default=FLUID_INTERVAL_S[0],
                     help="the fluid loads' update interval in seconds (whole steps; 0: every step); the run "
                          "with the fluid evaluated every step is timed beside it")
+    ap.add_argument("--shortcut", action="append", default=[], metavar="KEY=0|1",
+                    help=f"set one of the seed law's shortcut switches ({', '.join(SHORTCUTS)}) on every engine")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    for item in a.shortcut:
+        key, _, val = item.partition("=")
+        if key not in SHORTCUTS or val not in ("0", "1"):
+            ap.error(f"--shortcut {item!r}: expected KEY=0 or KEY=1 with KEY one of {', '.join(SHORTCUTS)}")
+        SHORTCUT_SET[key] = float(val)
     if not (a.fluid_interval_s >= 0.0):
         ap.error("--fluid-interval-s must be >= 0")
     FLUID_INTERVAL_S[0] = a.fluid_interval_s
@@ -283,6 +294,7 @@ def main() -> int:
                 "term_cost_cpu_us_per_floe_step": {t: 1e6 * (medc["on"] - medc[f"no_{t}"]) / fs
                                                    for t in TERMS if f"no_{t}" in medc},
                 "counts": layout.counts(),
+                "shortcuts": dict(SHORTCUT_SET),
                 "max_speed_m_s": float(np.max(np.linalg.norm(eng.velocities, axis=1))),
             }
             if a.json:

@@ -123,8 +123,9 @@ def test_warm_rims_agree_to_rounding():
         f_scale = float(np.abs(np.asarray(b.forces)).max())
         assert np.abs(np.asarray(a.forces) - np.asarray(b.forces)).max() <= 1e-6 * f_scale
     assert min(contacts) > 150, contacts  # the raft is packed: many touching tilted pairs
-    # Newton stops when its step is below 1e-14 rad, so the two starts give contact points some
-    # 1e-14 m apart at every evaluation; the raft amplifies such differences (a one-ulp change of
+    # Newton stops after a full step of at most 1e-9 rad (leaving about its square) or a step
+    # below 1e-14 rad, so the two starts give contact points some 1e-14 m apart at every
+    # evaluation; the raft amplifies such differences (a one-ulp change of
     # every velocity grows to 5e-12 m over these 500 steps, measured). A search converging to
     # another pair would differ by millimetres.
     assert worst < 1e-10, worst
