@@ -19,6 +19,7 @@
 #include <string>
 
 #include "contact/law.hpp"
+#include "util/small_angle.hpp"
 
 namespace floejam::dem {
 
@@ -85,7 +86,11 @@ inline SeedPointResult seed_point(double overlap, V3 n, V3 n_prev, double twist_
     if (t.x != 0.0 || t.y != 0.0 || t.z != 0.0) {
       const double mag = norm(t);
       t = turn_with_normal(t, n_prev, n);
-      if (twist_rad != 0.0) t = std::cos(twist_rad) * t + std::sin(twist_rad) * cross(n, t);
+      if (twist_rad != 0.0) {
+        double c, sn;
+        cos_sin(twist_rad, &c, &sn);
+        t = c * t + sn * cross(n, t);
+      }
       t = t - dot(t, n) * n;
       const double m2 = norm(t);
       t = m2 > 0.0 ? (mag / m2) * t : V3{};

@@ -33,13 +33,17 @@ namespace manifold_detail {
 //   A = r^2 (alpha - sin 2alpha / 2),  Mx = (2/3) r^3 sin^3 alpha,
 //   Ixx = int x^2 dA = r^4 (alpha / 4 - sin 4alpha / 16),
 //   Iyy = int y^2 dA = (2/3) r^4 (3 alpha / 8 - sin 2alpha / 4 + sin 4alpha / 32).
+// The sines of alpha, 2 alpha and 4 alpha come from cos alpha = h / r algebraically (one acos for
+// alpha itself, no sine calls).
 inline void segment(double r, double h, double* A, double* Mx, double* Ixx, double* Iyy) {
-  const double al = std::acos(std::clamp(h / r, -1.0, 1.0));
-  const double r2 = r * r, r4 = r2 * r2, s = std::sin(al);
-  *A = r2 * (al - 0.5 * std::sin(2.0 * al));
+  const double c = std::clamp(h / r, -1.0, 1.0);
+  const double al = std::acos(c);
+  const double r2 = r * r, r4 = r2 * r2, s = std::sqrt((1.0 - c) * (1.0 + c));
+  const double s2 = 2.0 * s * c, c2 = (c - s) * (c + s), s4 = 2.0 * s2 * c2;
+  *A = r2 * (al - 0.5 * s2);
   *Mx = (2.0 / 3.0) * r2 * r * s * s * s;
-  *Ixx = r4 * (0.25 * al - std::sin(4.0 * al) / 16.0);
-  *Iyy = (2.0 / 3.0) * r4 * (0.375 * al - 0.25 * std::sin(2.0 * al) + std::sin(4.0 * al) / 32.0);
+  *Ixx = r4 * (0.25 * al - s4 / 16.0);
+  *Iyy = (2.0 / 3.0) * r4 * (0.375 * al - 0.25 * s2 + s4 / 32.0);
 }
 }  // namespace manifold_detail
 

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "geometry/primitives.hpp"
+#include "util/small_angle.hpp"
 
 namespace floejam::dem::geometry {
 
@@ -41,8 +42,7 @@ inline Candidate rim_to_plane(const CoreDisk& A, V3 origin, V3 nrm) {
 // outer side of each rim: (q - p) . e_rA >= 0 and (p - q) . e_rB >= 0, to round-off).
 //
 // Cost and round-off: a rim point is kept as (cos t, sin t) and a step turns it by the step's
-// angle, with the sine and cosine of a small angle from their Taylor series (below 1e-2 rad the
-// first omitted terms are under 1e-25); only the start and large steps call sincos. f is
+// angle (util/small_angle.hpp); only the start and large steps call sincos. f is
 // evaluated relative to A's centre, and a trial counts as no increase when it exceeds f by less
 // than f's round-off: measured in absolute coordinates (floes hundreds of metres from the
 // origin), f could not resolve the last Newton steps, the line search halved them twenty times
@@ -62,14 +62,12 @@ inline RimPoint rim_at(const CoreDisk& D, double t) {
   r.w = r.cs * D.u + r.sn * D.v;
   return r;
 }
-// The point r (at angle t) turned by the angle d along its rim: for |d| <= 1e-2 by the sine
-// and cosine of d from their Taylor series (the first omitted terms are below 1e-25), otherwise
-// by sincos of t + d.
+// The point r (at angle t) turned by the angle d along its rim: for |d| <= 1e-2 by the sine and
+// cosine of d (util/small_angle.hpp), otherwise by sincos of t + d.
 inline RimPoint rim_turned(const CoreDisk& D, const RimPoint& r, double t, double d) {
   if (!(std::fabs(d) <= 1e-2)) return rim_at(D, t + d);
-  const double d2 = d * d;
-  const double sd = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0) * (1.0 - d2 * (1.0 / 72.0)))));
-  const double cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0) * (1.0 - d2 * (1.0 / 56.0))));
+  double cd, sd;
+  cos_sin(d, &cd, &sd);
   RimPoint n;
   n.cs = r.cs * cd - r.sn * sd;
   n.sn = r.sn * cd + r.cs * sd;
