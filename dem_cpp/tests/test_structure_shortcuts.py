@@ -1,7 +1,14 @@
-"""The seed law's plane_cull (a law parameter, default 1) against the full computation (0): a
+"""Two shortcuts of the structure pass, each a seed law parameter (default 1) against the full
+computation (0), each giving bitwise the same state.
+
+plane_cull: a
 bed, bank or plate triangle whose plane lies farther from a floe's centre than the floe reaches
 along the plane's normal (R1 sin(angle between the floe's axis and the normal) + R2, plus 1e-5 m)
-cannot touch the floe, so its contact geometry is skipped. It must give bitwise the same state.
+cannot touch the floe, so its contact geometry is skipped.
+
+structure_cache: a floe keeps the structures whose boxes meet its box widened by 0.5 m and takes
+its candidates from them while its own box stays inside the widened one, instead of querying the
+grid at every step; structures added during the run make every kept list stale.
 
 The scene: a trapezoidal channel of 2.5:1 banks and a flat bed, lofted in 4 m strips so that
 each triangle's bounding box is tall and many floes lie inside the boxes of bank triangles they
@@ -30,10 +37,11 @@ def channel_triangles(length_m: float = 40.0, strip_m: float = 4.0) -> np.ndarra
     return np.array(tris)
 
 
-def scene(cull: bool, threads: int) -> Engine:
+def scene(cull: bool, threads: int, cache: bool = True) -> Engine:
     rng = np.random.default_rng(5)
     law = {"E_contact": 1.0e7, "damping_ratio": 0.5, "kt_ratio": 0.6, "mu": 0.5, "fast_path": 1.0,
-           "bed_friction": 0.3, "plane_cull": 1.0 if cull else 0.0}
+           "bed_friction": 0.3, "plane_cull": 1.0 if cull else 0.0,
+           "structure_cache": 1.0 if cache else 0.0}
     e = Engine(dt_s=1e-4, contact_law="seed/hopkins_daly", law_params=law,
                gravity=(0.0, 0.0, -9.81), skin_m=0.4, threads=threads)
     e.add_triangles(channel_triangles())
@@ -91,3 +99,37 @@ def test_plane_cull_gives_the_full_structure_pass(threads):
     # the cull was exercised and the floes did reach the bed and banks
     assert skipped > 100
     assert len(touched) > 0.5 * a.n_bodies
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_structure_cache_gives_the_full_structure_pass(threads):
+    a, b = scene(True, threads), scene(True, threads, cache=False)
+    assert a.contact_law()["parameters"]["structure_cache"] == 1.0
+    assert b.contact_law()["parameters"]["structure_cache"] == 0.0
+    for e in (a, b):  # two piers on the bed among the floes
+        e.add_piers(np.array([[12.0, -6.0], [26.0, 5.0]]), 0.9, -1.0, 9.0)
+    start = np.asarray(a.positions).copy()
+    touched, on_piers = set(), set()
+    for step in range(30):
+        if step == 15:
+            # a plate across the channel added during the run: every kept list is stale then
+            plate = np.array([[[30.0, -20.0, 0.0], [30.0, 20.0, 0.0], [30.0, 20.0, 8.0]],
+                              [[30.0, -20.0, 0.0], [30.0, 20.0, 8.0], [30.0, -20.0, 8.0]]])
+            for e in (a, b):
+                e.add_plate(plate, np.array([30.0, 0.0, 0.0]))
+        a.run(100)
+        b.run(100)
+        for f in FIELDS:
+            assert np.array_equal(np.asarray(getattr(a, f)), np.asarray(getattr(b, f))), (step, f)
+        sc = a.structure_contacts()
+        touched |= {int(i) for i in sc["id"]}
+        on_piers |= {int(i) for i, k in zip(sc["id"], sc["kind"]) if k == 1}  # 1: a pier
+    sa, sb = a.structure_contacts(), b.structure_contacts()
+    for k in sa:
+        assert np.array_equal(sa[k], sb[k]), k
+    # the floes left their kept boxes (fell and slid more than the margin) and reached the bed
+    # and banks
+    moved = np.max(np.abs(np.asarray(a.positions) - start), axis=1)
+    assert np.sum(moved > 0.5) > 0.5 * a.n_bodies, np.sum(moved > 0.5)
+    assert len(touched) > 0.5 * a.n_bodies
+    assert len(on_piers) > 0, "no floe touched a pier"

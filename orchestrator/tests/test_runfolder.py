@@ -38,7 +38,7 @@ def test_a_complete_run(tmp_path, scen):
     assert S.loads((out / "scenario.toml").read_text()).data == scen.data
     m = json.loads((out / "manifest.json").read_text())
     assert m["status"] == "running" and m["seed"] == 1 and m["run_id"] == "run-7"
-    assert m["threads"]["dem_openmp"] == 1 and m["designs"] == ["baseline", "two_piers"]
+    assert m["threads"]["dem_openmp"] == 0 and m["designs"] == ["baseline", "two_piers"]
     assert len(m["scenario"]["fingerprint"]) == 64
 
     machine = U.SpinUp(U.SpinupSettings.from_scenario(scen))

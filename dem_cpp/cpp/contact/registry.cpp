@@ -96,6 +96,7 @@ std::unique_ptr<ContactLaw> make_seed_law(const std::map<std::string, double>& p
   sp.slab_test = p.at("slab_test") != 0.0;
   sp.warm_rims = p.at("warm_rims") != 0.0;
   sp.plane_cull = p.at("plane_cull") != 0.0;
+  sp.structure_cache = p.at("structure_cache") != 0.0;
   return std::make_unique<SeedLaw>(sp);
 }
 
@@ -137,6 +138,7 @@ const std::vector<LawEntry>& contact_law_registry() {
            {"slab_test", "0|1", "1 skips the geometry of untouching pairs whose floes lie in separate horizontal slabs (the same results; 0 for comparison)", false, 1.0},
            {"warm_rims", "0|1", "1 starts a touching pair's rim-to-rim closest-point search from the last step's pair (results the same to rounding; 0 for comparison)", false, 1.0},
            {"plane_cull", "0|1", "1 skips the contact geometry of a bed, bank or plate triangle whose plane lies beyond the floe's reach along its normal (the same results; 0 for comparison)", false, 1.0},
+           {"structure_cache", "0|1", "1 keeps per floe the bed, bank, pier and plate structures near it (a 0.5 m margin) and selects its structure candidates from them while it stays inside, instead of querying the grid at every step (the same results; 0 for comparison)", false, 1.0},
        },
        make_seed_law},
   };

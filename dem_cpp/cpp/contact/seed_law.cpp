@@ -30,7 +30,8 @@ std::map<std::string, double> SeedLaw::parameters() const {
           {"face_manifold", p_.face_manifold ? 1.0 : 0.0},
           {"slab_test", p_.slab_test ? 1.0 : 0.0},
           {"warm_rims", p_.warm_rims ? 1.0 : 0.0},
-          {"plane_cull", p_.plane_cull ? 1.0 : 0.0}};
+          {"plane_cull", p_.plane_cull ? 1.0 : 0.0},
+          {"structure_cache", p_.structure_cache ? 1.0 : 0.0}};
 }
 
 ContactEnergy SeedLaw::stored_energy(double, const double*) const { return {}; }

@@ -37,6 +37,7 @@ struct SeedLawParams {
   bool slab_test = true;         // skip untouching pairs in separate horizontal slabs (same results)
   bool warm_rims = true;         // a touching pair's rim-to-rim search starts from its last pair
   bool plane_cull = true;        // skip triangles whose plane the floe cannot reach (same results)
+  bool structure_cache = true;   // a floe's structure query from its kept list (same results)
 };
 
 // Per-point state: the stored tangential force (space frame) and whether the point is active.

@@ -237,6 +237,7 @@ void Engine::compute_structure_forces(bool update_history) {
   S.force.assign(3 * n, 0.0);
   S.torque.assign(3 * n, 0.0);
   S.per_body.resize(n);
+  S.query_cache.resize(n);
   const bool sync = (kind_ == IntegratorKind::Splitting) && update_history;
   const double* vel = sync ? vel_eval_.data() : bodies_.vel.data();
   const double* om = sync ? omega_eval_.data() : bodies_.omega.data();
@@ -265,7 +266,24 @@ void Engine::compute_structure_forces(bool update_history) {
       bool far = true;
       for (std::int64_t w = 0; w < nw && far; ++w) far = dot(x - walls_[w].point, walls_[w].normal) >= r;
       if (!S.grid.empty()) {
-        S.grid.query(x - V3{r, r, r}, x + V3{r, r, r}, &pier_hits, &tri_hits);
+        const V3 lo = x - V3{r, r, r}, hi = x + V3{r, r, r};
+        if (p.structure_cache) {
+          // the structures meeting a box with a margin around the floe, kept while the floe's
+          // box stays inside that box: a selection from them is exactly the grid's query
+          StructureState::QueryCache& c = S.query_cache[i];
+          const bool inside = lo.x >= c.lo.x && lo.y >= c.lo.y && lo.z >= c.lo.z && hi.x <= c.hi.x &&
+                              hi.y <= c.hi.y && hi.z <= c.hi.z;
+          if (c.generation != S.grid.generation() || !inside) {
+            const double g = r + kStructureCacheMarginM;
+            c.lo = x - V3{g, g, g};
+            c.hi = x + V3{g, g, g};
+            S.grid.items(c.lo, c.hi, &c.items);
+            c.generation = S.grid.generation();
+          }
+          S.grid.select(c.items, lo, hi, &pier_hits, &tri_hits);
+        } else {
+          S.grid.query(lo, hi, &pier_hits, &tri_hits);
+        }
         far = far && pier_hits.empty() && tri_hits.empty();
       }
       if (far) {

@@ -28,6 +28,9 @@ struct StructureContact {
   double energy_n = 0.0, energy_t = 0.0;
 };
 constexpr int kStructureContactDoubles = 19;  // serialised width
+// Margin of the box whose structures a floe keeps (StructureState::QueryCache): a floe drifting
+// at 1 m/s in steps of 0.7 ms queries the grid about once every 700 steps.
+constexpr double kStructureCacheMarginM = 0.5;
 
 // Loads on the plates (booms and gates, DESIGN section 2): per plate the force summed over the
 // floe contacts with its triangles and the overturning moment about its base point; the last
@@ -52,6 +55,15 @@ struct StructureState {
   std::vector<std::int32_t> triangle_plate;  // per triangle: its plate, or -1 (bed and banks)
   PlateLoads plates;
   StructureGrid grid;  // scratch: rebuilt from piers and triangles
+  // Per body (scratch, not saved): the grid's structures meeting a box [lo, hi] around the floe,
+  // with a margin; while the floe's own box stays inside it, the floe's query is a selection from
+  // this list (the seed law's structure_cache).
+  struct QueryCache {
+    V3 lo, hi;
+    std::uint64_t generation = 0;  // the grid's build it was made from (0: none)
+    std::vector<std::int32_t> items;
+  };
+  std::vector<QueryCache> query_cache;
   std::vector<std::vector<StructureContact>> per_body;
   std::vector<double> force, torque;  // N x 3: each body's sum over its structure contacts
 

@@ -6,6 +6,7 @@
 namespace floejam::dem {
 
 void StructureGrid::build(const std::vector<Pier>& piers, const std::vector<geometry::Triangle>& tris) {
+  ++generation_;
   n_piers_ = static_cast<std::int64_t>(piers.size());
   n_tris_ = static_cast<std::int64_t>(tris.size());
   boxes_.clear();
@@ -72,29 +73,43 @@ void StructureGrid::cell_range(const double lo[3], const double hi[3], std::int6
   *j1 = clampi((hi[1] - y0_) / cell_, ny_);
 }
 
-void StructureGrid::query(V3 lo, V3 hi, std::vector<std::int32_t>* piers, std::vector<std::int32_t>* tris) const {
-  piers->clear();
-  tris->clear();
+void StructureGrid::items(V3 lo, V3 hi, std::vector<std::int32_t>* out) const {
+  out->clear();
   if (boxes_.empty()) return;
   const double l[3] = {lo.x, lo.y, lo.z}, h[3] = {hi.x, hi.y, hi.z};
   std::int64_t i0, i1, j0, j1;
   cell_range(l, h, &i0, &i1, &j0, &j1);
-  thread_local std::vector<std::int32_t> hits;  // scratch: no allocation per query once grown
-  hits.clear();
   for (std::int64_t j = j0; j <= j1; ++j)
     for (std::int64_t i = i0; i <= i1; ++i)
       for (std::int64_t q = start_[j * nx_ + i]; q < start_[j * nx_ + i + 1]; ++q) {
         const Box& b = boxes_[items_[q]];
         bool meets = true;
         for (int d = 0; d < 3; ++d) meets = meets && b.lo[d] <= h[d] && b.hi[d] >= l[d];
-        if (meets) hits.push_back(items_[q]);
+        if (meets) out->push_back(items_[q]);
       }
-  std::sort(hits.begin(), hits.end());
-  hits.erase(std::unique(hits.begin(), hits.end()), hits.end());
-  for (std::int32_t s : hits) {
+  std::sort(out->begin(), out->end());
+  out->erase(std::unique(out->begin(), out->end()), out->end());
+}
+
+void StructureGrid::select(const std::vector<std::int32_t>& items, V3 lo, V3 hi, std::vector<std::int32_t>* piers,
+                           std::vector<std::int32_t>* tris) const {
+  piers->clear();
+  tris->clear();
+  const double l[3] = {lo.x, lo.y, lo.z}, h[3] = {hi.x, hi.y, hi.z};
+  for (std::int32_t s : items) {
+    const Box& b = boxes_[s];
+    bool meets = true;
+    for (int d = 0; d < 3; ++d) meets = meets && b.lo[d] <= h[d] && b.hi[d] >= l[d];
+    if (!meets) continue;
     if (s < n_piers_) piers->push_back(s);
     else tris->push_back(static_cast<std::int32_t>(s - n_piers_));
   }
+}
+
+void StructureGrid::query(V3 lo, V3 hi, std::vector<std::int32_t>* piers, std::vector<std::int32_t>* tris) const {
+  thread_local std::vector<std::int32_t> hits;  // scratch: no allocation per query once grown
+  items(lo, hi, &hits);
+  select(hits, lo, hi, piers, tris);
 }
 
 }  // namespace floejam::dem

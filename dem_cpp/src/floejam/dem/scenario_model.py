@@ -522,7 +522,8 @@ class DemModel:
             else 0.0
         h_min = float(2.0 * r2.min()) if r2.size else 1.0
         make = engine_factory or _core.Engine
-        threads = int(_get(data, "run.dem_threads", 1)) if threads is None else threads
+        # 0: OpenMP's default (OMP_NUM_THREADS, else one per core)
+        threads = int(_get(data, "run.dem_threads", 0)) if threads is None else threads
         self.engine = make(dt_s=self.max_dt or EMPTY_TIME_STEP_S, contact_law=law,
                            law_params=_law_params(data, spec, h_min, m_min),
                            gravity=(0.0, 0.0, -GRAVITY_M_S2), threads=threads)

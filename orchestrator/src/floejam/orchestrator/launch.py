@@ -293,7 +293,10 @@ def start_nodes(plan: Plan, folder: RunFolder, endpoint: str) -> dict[str, NodeP
     for name in ("hydraulics", "dem"):
         cmd, double = node_command(name, plan.run_id, endpoint)
         node_env = dict(env)
-        if name == "dem":
+        # numpy's BLAS threads would only wait and spin beside the engine's OpenMP threads and
+        # the other node: one each, unless the environment says otherwise
+        node_env.setdefault("OPENBLAS_NUM_THREADS", "1")
+        if name == "dem" and plan.threads > 0:  # 0: OpenMP's default (one per core)
             node_env["OMP_NUM_THREADS"] = str(plan.threads)
         if double:
             print(f"floejam: the DEM node is the test double given by ${TEST_DEM_ENV}: "

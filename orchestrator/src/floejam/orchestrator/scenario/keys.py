@@ -366,8 +366,9 @@ ENTRIES: tuple[Key | Table, ...] = (
     Key("run.designs", STR_LIST, "Designs to run, by name; empty: every design in the file.",
         default=[], pattern=_NAME, pattern_doc=_NAME_DOC),
     Key("run.include_baseline", BOOL, "Also run the no-structure baseline.", default=True),
-    Key("run.dem_threads", INT, "OpenMP threads of the DEM engine (results do not depend on it).",
-        default=1, ge=1, le=1024),
+    Key("run.dem_threads", INT, "OpenMP threads of the DEM engine; 0: OpenMP's default, "
+        "OMP_NUM_THREADS if it is set, else one per core (results do not depend on it).",
+        default=0, ge=0, le=1024),
 
     # ------------------------------------------------------------------ outputs
     Table("outputs", "What a run writes into its folder besides the resolved scenario, the "
