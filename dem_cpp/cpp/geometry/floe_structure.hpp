@@ -30,15 +30,28 @@ double separation(const CoreDisk& A, const Shape& S, V3 n) {
 }
 
 // Rim against the segment e0 -> e1 (as a line, foot kept only inside the segment), from two
-// seeds: the GJK angle and the direction of the segment's midpoint.
+// seeds: the GJK angle and the direction of the segment's midpoint. The closed-form stages pass
+// the midpoint's angle as the first seed; the search is deterministic, so the same seed twice
+// would give the same candidate, which cannot replace itself, and it is run once.
 inline void rim_edge_candidates(const CoreDisk& A, V3 e0, V3 e1, double t_gjk, Candidate* best) {
   if (A.R == 0.0) return;
   const V3 ev = e1 - e0;
   const double L = norm(ev);
   if (!(L > 0.0)) return;
+  // Every rim point lies within R of the centre, so no candidate on this edge comes closer than
+  // the centre's distance to the segment minus R; an edge farther than the best candidate so far
+  // (with a margin well above the rounding of both) cannot replace it and is not searched.
+  if (best->valid) {
+    const double reach = norm(A.c - Segment{e0, e1}.closest(A.c)) - A.R;
+    const double d = std::sqrt(best->d2());
+    if (reach > d + 1e-9 * (d + A.R + L)) return;
+  }
   const V3 e = (1.0 / L) * ev;
-  const double seeds[2] = {t_gjk, A.angle_of(A.c + A.in_plane(0.5 * (e0 + e1) - A.c))};
-  for (double t0 : seeds) {
+  const double t_mid = A.angle_of(A.c + A.in_plane(0.5 * (e0 + e1) - A.c));
+  const int n_seeds = t_mid == t_gjk ? 1 : 2;
+  const double seeds[2] = {t_gjk, t_mid};
+  for (int k = 0; k < n_seeds; ++k) {
+    const double t0 = seeds[k];
     const Candidate c = rim_to_line(A, e0, e, t0);
     if (!c.valid) continue;
     const double foot = dot(c.q - e0, e);
