@@ -37,18 +37,6 @@ inline Candidate rim_to_plane(const CoreDisk& A, V3 origin, V3 nrm) {
   return c;
 }
 
-// Minimises |P(t) - Q(s)|^2 / 2 over the two rims by damped Newton from (t, s).
-// Valid when converged and the KKT conditions of both rims hold (the other point lies on the
-// outer side of each rim: (q - p) . e_rA >= 0 and (p - q) . e_rB >= 0, to round-off).
-//
-// Cost and round-off: a rim point is kept as (cos t, sin t) and a step turns it by the step's
-// angle (util/small_angle.hpp); only the start and large steps call sincos. f is
-// evaluated relative to A's centre, and a trial counts as no increase when it exceeds f by less
-// than f's round-off: measured in absolute coordinates (floes hundreds of metres from the
-// origin), f could not resolve the last Newton steps, the line search halved them twenty times
-// and gave up, and a quarter of the settled contacts of bench/dem_throughput.py's mono scene
-// lost their rim pair that way and went on to GJK. The search ends after a full Newton step
-// (positive definite Hessian) no longer than kTinyStep.
 namespace refine_detail {
 // A rim point as (cos t, sin t) and w = cos t u + sin t v.
 struct RimPoint {
@@ -84,6 +72,18 @@ inline V3 rim_point(const CoreDisk& D, const RimPoint& r) {
 constexpr double kTinyStep = 1e-9;
 }  // namespace refine_detail
 
+// Minimises |P(t) - Q(s)|^2 / 2 over the two rims by damped Newton from (t, s).
+// Valid when converged and the KKT conditions of both rims hold (the other point lies on the
+// outer side of each rim: (q - p) . e_rA >= 0 and (p - q) . e_rB >= 0, to round-off).
+//
+// Cost and round-off: a rim point is kept as (cos t, sin t) and a step turns it by the step's
+// angle (util/small_angle.hpp); only the start and large steps call sincos. f is
+// evaluated relative to A's centre, and a trial counts as no increase when it exceeds f by less
+// than f's round-off: measured in absolute coordinates (floes hundreds of metres from the
+// origin), f could not resolve the last Newton steps, the line search halved them twenty times
+// and gave up, and a quarter of the settled contacts of bench/dem_throughput.py's mono scene
+// lost their rim pair that way and went on to GJK. The search ends after a full Newton step
+// (positive definite Hessian) no longer than kTinyStep.
 inline Candidate rim_to_rim(const CoreDisk& A, const CoreDisk& B, double t, double s) {
   using namespace refine_detail;
   Candidate c;
