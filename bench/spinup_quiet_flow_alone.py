@@ -39,6 +39,7 @@ import numpy as np
 from floejam.hydraulics.ice import ICE_FIELDS, MASS_FIELD
 from floejam.hydraulics.scenario_adapter import model_from_scenario
 from floejam.hydraulics.solver import ConvergenceError
+from floejam.orchestrator.spinup import RAMP_SHAPES, ramp_fraction
 
 
 def steady_departure(model, memo):
@@ -68,10 +69,9 @@ def read_ice(run: Path, at_s: float, n: int) -> dict[str, np.ndarray]:
             for k in tuple(ICE_FIELDS) + (MASS_FIELD, "station_m")}
 
 
-# the reported-porosity fraction f(x) over the ramp's fraction of time x: the spin-up's linear
-# ramp, and two with no rate at their ends, for comparison
-SHAPES = {"linear": lambda x: x,
-          "cosine": lambda x: 0.5 - 0.5 * math.cos(math.pi * x),
+# the reported-porosity fraction f(x) over the ramp's fraction of time x: the spin-up's own
+# shapes (linear, cosine), and a quintic with no rate at its ends, for comparison
+SHAPES = {**{name: (lambda x, name=name: ramp_fraction(x, name)) for name in RAMP_SHAPES},
           "quintic": lambda x: x ** 3 * (10.0 + x * (-15.0 + 6.0 * x))}
 
 

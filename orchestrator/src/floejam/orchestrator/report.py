@@ -96,6 +96,14 @@ class Part:
     structure_station_m: float | None = None
     thickness_m: float = 1.0
     variant: str = ""        # a sensitivity variant's name; "" for the study itself
+    _filtered: dict | None = field(default=None, repr=False, compare=False)
+
+    def filtered(self) -> dict[int, tuple[Any, Any, Any]]:
+        """filtered_series of the full-rate pier series, computed once (the numbers and the
+        figures both use it); {} without a series."""
+        if self._filtered is None:
+            self._filtered = filtered_series(self.series) if self.series else {}
+        return self._filtered
 
     # -- per-window series over the design's piers
     def times(self) -> list[float]:
@@ -137,13 +145,15 @@ def filtered_series(series: list[dict[str, float]], window_s: float = FILTER_S
     return out
 
 
-def moving_average_peak_N(series: list[dict[str, float]], window_s: float = FILTER_S) -> float:
+def moving_average_peak_N(series: list[dict[str, float]], window_s: float = FILTER_S,
+                          filtered: dict | None = None) -> float:
     """The largest magnitude of the force vector averaged over ``window_s`` (a trailing moving
-    average of whole windows of samples), over the piers of a full-rate pier series."""
+    average of whole windows of samples), over the piers of a full-rate pier series
+    (``filtered``: its filtered_series at ``window_s``, when already computed)."""
     import numpy as np
 
     peak = 0.0
-    for _, _, filt in filtered_series(series, window_s).values():
+    for _, _, filt in (filtered if filtered is not None else filtered_series(series, window_s)).values():
         if np.isfinite(filt).any():
             peak = max(peak, float(np.nanmax(filt)))
     return peak
@@ -241,7 +251,7 @@ def part_numbers(p: Part) -> dict[str, Any]:
         "peak_window_mean_force_N": max((r["mean_force_horizontal_N"] for r in p.loads),
                                         default=0.0),
         # the 0.1 s moving-average peak, where the folder has the full-rate series
-        "peak_filtered_force_N": moving_average_peak_N(p.series) if p.series else None,
+        "peak_filtered_force_N": moving_average_peak_N(p.series, filtered=p.filtered()) if p.series else None,
         "mean_force_N": s.get("mean_force_N", 0.0),
         "peak_moment_Nm": s.get("peak_overturning_moment_Nm", 0.0),
         "peak_window_impulse_Ns": max((r["impulse_Ns"] for r in p.loads), default=0.0),
@@ -284,7 +294,7 @@ def _figures(p: Part, fig_dir: Path) -> list[tuple[str, str]]:
     name = f"seed{p.seed}_{p.condition}_{p.design}"
     out = []
     fig, ax = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
-    full = filtered_series(p.series) if p.series else {}
+    full = p.filtered()
     if p.loads:
         for j in range(len(p.piers)):
             rows = [r for r in p.loads if int(r["pier"]) == j]

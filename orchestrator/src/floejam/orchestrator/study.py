@@ -78,9 +78,6 @@ def test_overrides() -> dict[str, Any]:
     return value
 
 
-GRAVITY_M_S2 = 9.81
-
-
 def roughness_drag_coefficient(data: dict[str, Any]) -> float:
     """The tangential drag coefficient (standard convention, on plan area) that gives the ice's
     own boundary shear: with the Manning formula on the ice's half of the flow,
@@ -97,8 +94,8 @@ def roughness_drag_coefficient(data: dict[str, Any]) -> float:
     st = np.array([s.station_m for s in m.channel.sections])
     j = int(np.argmin(np.abs(st - float(data["spinup"]["structure_station_m"]))))
     depth = float(stage[j] - np.min(m.channel.sections[j].elevation_m))
-    n = float(data["flow"]["ice_manning_n"])
-    return 2.0 * GRAVITY_M_S2 * n * n / (0.5 * depth) ** (1.0 / 3.0)
+    n = float(m.config.ice_manning_n)
+    return 2.0 * m.config.gravity_ms2 * n * n / (0.5 * depth) ** (1.0 / 3.0)
 
 
 def _other(value: str, choices: tuple[str, str]) -> str:
